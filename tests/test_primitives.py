@@ -51,6 +51,28 @@ def test_primitive_shapes_and_error(demo_recs, combine):
     assert max(summary["fingertip_rms_mm"].values()) < 0.2 * extent_mm
 
 
+def test_mean_centres_are_fitted_on_first_use_and_equal_each_demos_own_fit(demo_recs):
+    from studio.fuzzy import TimeClusterModel
+    from studio.primitives.normalise import normalised_demo
+    from studio.primitives.library import KinematicsCache
+
+    demos = [r for r in demo_recs if r.label == "penholder"]
+    cache = KinematicsCache()
+    tips = np.stack([normalised_demo(r, cache, 33)[0] for r in demos])
+    prim = GraspPrimitive("penholder", PARAMS, combine="mean").fit(demos, cache)
+    assert prim.__dict__["_demo_centers"] is None  # not computed by fit
+    own = np.stack(
+        [TimeClusterModel(**PARAMS).fit(step_times(33), d).output_centers_ for d in tips]
+    )
+    np.testing.assert_allclose(prim.demo_centers_, own, atol=1e-12)
+    np.testing.assert_allclose(prim.centers_, own.mean(axis=0), atol=1e-12)
+    doc = prim.to_dict()
+    back = GraspPrimitive.from_dict(json.loads(json.dumps(doc)), PARAMS)
+    np.testing.assert_allclose(back.centers_, prim.centers_, atol=1e-12)
+    with pytest.raises(AttributeError):
+        GraspPrimitive("x", PARAMS, combine="mean").centers_
+
+
 def test_unfitted_and_bad_parameters():
     prim = GraspPrimitive("x", PARAMS)
     with pytest.raises(NotFittedError, match="not fitted"):

@@ -87,16 +87,13 @@ class GraspPrimitive:
             t_pooled,
             [pooled_tips, pooled_q],
         )
+        self._centers = None
         if self.combine == "pooled":
-            self.demo_centers_ = self.fingertip_model_.output_centers_[None]
-        else:  # every demonstration in its own product spaces, all in one vectorised fit
-            per_demo = TimeClusterModel(**self.model_params).fit(t, tips.reshape(n_demos * 5, self.n_steps, 3))
-            self.demo_centers_ = per_demo.output_centers_.reshape(n_demos, 5, -1, 3)
-        self.centers_ = (
-            self.fingertip_model_.output_centers_
-            if self.combine == "pooled"
-            else self.demo_centers_.mean(axis=0)
-        )
+            self._demo_centers = self.fingertip_model_.output_centers_[None]
+            self._per_demo_problem = None
+        else:  # fitted on first use: a live refit of the plots does not need them
+            self._demo_centers = None
+            self._per_demo_problem = (t, np.array(tips, dtype=float))
         self.n_demos_ = n_demos
         self.duration_ = 1.0 if durations is None else float(np.mean(durations))
         return self
@@ -109,6 +106,50 @@ class GraspPrimitive:
         return self.fit_arrays(
             np.stack([p[0] for p in pairs]), np.stack([p[1] for p in pairs]), [r.duration for r in demos]
         )
+
+    # ------------------------------------------------------------------ centre matrices
+    @property
+    def demo_centers_(self) -> np.ndarray:
+        """Each demonstration's own V, (D, 5, c, 3) [m].
+
+        For ``combine`` mean or nearest, every demonstration is clustered in its own product
+        spaces (one vectorised fit) the first time this or ``centers_`` is read, not in
+        ``fit``: a live refit that only draws the model stays fast. Deterministic either way.
+        """
+        problem = self.__dict__.get("_per_demo_problem")
+        if problem is not None:
+            t, tips = problem
+            per_demo = TimeClusterModel(**self.model_params).fit(t, tips.reshape(-1, self.n_steps, 3))
+            self._demo_centers = per_demo.output_centers_.reshape(tips.shape[0], 5, -1, 3)
+            self._per_demo_problem = None
+        value = self.__dict__.get("_demo_centers")
+        if value is None:
+            raise AttributeError(f"grasp primitive {self.label!r} is not fitted (demo_centers_)")
+        return value
+
+    @demo_centers_.setter
+    def demo_centers_(self, value: np.ndarray) -> None:
+        self._demo_centers = np.asarray(value, dtype=float)
+        self._per_demo_problem = None
+
+    @property
+    def centers_(self) -> np.ndarray:
+        """The cluster-centre matrix V of the grasp, (5, c, 3) [m] (eq. 10; see ``combine``)."""
+        value = self.__dict__.get("_centers")
+        if value is None:
+            if "fingertip_model_" not in self.__dict__:
+                raise AttributeError(f"grasp primitive {self.label!r} is not fitted (centers_)")
+            value = (
+                self.fingertip_model_.output_centers_
+                if self.combine == "pooled"
+                else self.demo_centers_.mean(axis=0)
+            )
+            self._centers = value
+        return value
+
+    @centers_.setter
+    def centers_(self, value: np.ndarray) -> None:
+        self._centers = np.asarray(value, dtype=float)
 
     # ------------------------------------------------------------------ using it
     def _fitted(self) -> None:

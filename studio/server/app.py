@@ -26,6 +26,7 @@ from studio import __version__
 from studio.errors import StudioError
 from studio.primitives import GraspLibrary
 from studio.server.errors import NotFoundError, UploadTooLargeError
+from studio.server.saved_sessions import DatasetMismatchError, SessionExistsError
 from studio.server.state import StudioState
 from studio.server.uploads import BodyLimitMiddleware
 
@@ -57,6 +58,11 @@ def _install_handlers(app: FastAPI) -> None:
     @app.exception_handler(UploadTooLargeError)
     async def too_large(_request: Request, exc: UploadTooLargeError) -> JSONResponse:
         return JSONResponse({"error": str(exc), "limit_bytes": exc.limit}, status_code=413)
+
+    @app.exception_handler(SessionExistsError)
+    @app.exception_handler(DatasetMismatchError)
+    async def conflict(_request: Request, exc: StudioError) -> JSONResponse:
+        return JSONResponse({"error": str(exc), "type": type(exc).__name__}, status_code=409)
 
     @app.exception_handler(StudioError)
     async def studio_error(_request: Request, exc: StudioError) -> JSONResponse:
@@ -93,6 +99,7 @@ def create_app(
     max_upload_bytes: int = DEFAULT_MAX_UPLOAD_BYTES,
     library: GraspLibrary | None = None,
     extensions: Sequence[Extension] = (),
+    sessions_dir: Path | None = None,
 ) -> FastAPI:
     """Build the studio's web app on a dataset folder.
 
@@ -103,13 +110,21 @@ def create_app(
         max_upload_bytes: largest request body / uploaded file [bytes] (413 beyond).
         library: the grasp library every session starts with (None: empty).
         extensions: hooks called with ``(app, state)`` after the routes are installed.
+        sessions_dir: where studio sessions are saved (None: the dataset folder's parent,
+            ``sessions/`` for ``sessions/demo``).
 
     Raises:
         FormatError: ``data_dir`` is not a folder.
     """
-    from studio.server import routes_actions, routes_models, routes_recordings
+    from studio.server import (
+        routes_actions,
+        routes_models,
+        routes_recordings,
+        routes_sessions,
+    )
+    from studio.server.routes_static import install_page
 
-    state = StudioState(Path(data_dir), max_upload_bytes, library)
+    state = StudioState(Path(data_dir), max_upload_bytes, library, sessions_dir)
     app = FastAPI(
         title="Grasp Studio",
         version=__version__,
@@ -118,8 +133,9 @@ def create_app(
     )
     app.state.studio = state
     _install_handlers(app)
-    for module in (routes_recordings, routes_models, routes_actions):
+    for module in (routes_recordings, routes_models, routes_actions, routes_sessions):
         app.include_router(module.router)
+    install_page(app)
     app.add_middleware(BodyLimitMiddleware, limit=state.max_upload_bytes)
     for extension in extensions:
         extension(app, state)

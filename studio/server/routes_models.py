@@ -9,11 +9,12 @@ model parameters (the same c): a fit with other parameters restarts the library.
 from __future__ import annotations
 
 import json
+import time
 from typing import Annotated, Any
 
 import numpy as np
 from fastapi import APIRouter, File, UploadFile
-from fastapi.responses import JSONResponse
+from fastapi.responses import JSONResponse, Response
 
 from studio.errors import FormatError, ParameterError, choices
 from studio.hand.joints import FINGERS
@@ -21,7 +22,14 @@ from studio.primitives import GraspLibrary, GraspPrimitive
 from studio.primitives.normalise import step_times
 from studio.server.deps import Session, State
 from studio.server.errors import NotFoundError, UploadTooLargeError
-from studio.server.schemas import FitRequest, FitResponse, ModelList, PlotData
+from studio.server.schemas import (
+    FitAllRequest,
+    FitAllResponse,
+    FitRequest,
+    FitResponse,
+    ModelList,
+    PlotData,
+)
 from studio.server.state import StudioState
 from studio.server.uploads import upload_name
 
@@ -46,17 +54,65 @@ def _demo_ids(req: FitRequest, state: StudioState) -> tuple[str, list[str]]:
     return req.label, ids
 
 
-def _plot_data(prim: GraspPrimitive, tips: np.ndarray, n_grid: int) -> PlotData:
+PLOT_DECIMALS = 7
+"""Plot data is rounded to 0.1 um / 0.1 urad: a third of the JSON, no visible change."""
+
+
+def _rounded(a: np.ndarray) -> list:
+    return np.round(np.asarray(a, dtype=float), PLOT_DECIMALS).tolist()
+
+
+def _plot_data(prim: GraspPrimitive, tips: np.ndarray | None, n_grid: int) -> PlotData:
     grid = np.linspace(1.0, float(prim.n_steps), n_grid)
     return PlotData(
         fingers=list(FINGERS),
         coords=["x", "y", "z"],
         steps=step_times(prim.n_steps).tolist(),
-        originals=tips.tolist(),
+        originals=None if tips is None else _rounded(tips),
         grid=grid.tolist(),
-        model=prim.fingertips(grid).tolist(),
+        model=_rounded(prim.fingertips(grid)),
         time_centers=np.asarray(prim.fingertip_model_.time_centers_).tolist(),
+        joints=_rounded(prim.joint_angles(grid)),
+        duration_s=float(prim.duration_),
     )
+
+
+def _fit_one(
+    state: StudioState,
+    label: str,
+    ids: list[str],
+    params: dict[str, Any],
+    combine: str,
+    n_steps: int,
+) -> tuple[GraspPrimitive, np.ndarray]:
+    """A primitive fitted on the cached normalised demonstrations ``ids`` (no kinematics)."""
+    pairs = [state.store.normalised(i, n_steps) for i in ids]
+    tips = np.stack([p[0] for p in pairs])
+    q = np.stack([p[1] for p in pairs])
+    durations = [state.store.get(i).duration for i in ids]
+    prim = GraspPrimitive(label, params, combine, n_steps).fit_arrays(tips, q, durations)
+    return prim, tips
+
+
+def _store(
+    state: StudioState,
+    session: str,
+    prims: list[GraspPrimitive],
+    params: dict[str, Any],
+    combine: str,
+    n_steps: int,
+) -> tuple[GraspLibrary, bool]:
+    """Put ``prims`` into the session's library (copy on write); True when it was restarted."""
+    old = state.sessions.get(session)
+    same = (old.model_params, old.combine, old.n_steps) == (params, combine, n_steps)
+    reset = bool(old.primitives) and not same
+    lib = GraspLibrary(params, combine, n_steps)
+    if same:
+        lib.primitives = dict(old.primitives)
+    for prim in prims:
+        lib.primitives[prim.label] = prim
+    state.sessions.set(session, lib)
+    return lib, reset
 
 
 @router.post(
@@ -64,32 +120,47 @@ def _plot_data(prim: GraspPrimitive, tips: np.ndarray, n_grid: int) -> PlotData:
     response_model=FitResponse,
     summary="fit a grasp primitive into the session's library",
 )
-def fit(req: FitRequest, state: State, session: Session) -> FitResponse:
+def fit(req: FitRequest, state: State, session: Session) -> Response:
     label, ids = _demo_ids(req, state)
-    pairs = [state.store.normalised(i, req.n_steps) for i in ids]  # cached: no kinematics here
-    tips = np.stack([p[0] for p in pairs])
-    q = np.stack([p[1] for p in pairs])
-    durations = [state.store.get(i).duration for i in ids]
     params = req.model_params()
-    prim = GraspPrimitive(label, params, req.combine, req.n_steps).fit_arrays(tips, q, durations)
-
-    old = state.sessions.get(session)
-    same = (old.model_params, old.combine, old.n_steps) == (params, req.combine, req.n_steps)
-    reset = bool(old.primitives) and not same
-    lib = GraspLibrary(params, req.combine, req.n_steps)
-    if same:
-        lib.primitives = dict(old.primitives)
-    lib.primitives[label] = prim
-    state.sessions.set(session, lib)
+    prim, tips = _fit_one(state, label, ids, params, req.combine, req.n_steps)
+    lib, reset = _store(state, session, [prim], params, req.combine, req.n_steps)
     state.events.publish("model_fitted", session=session, grasp=label)
-    return FitResponse(
+    body = FitResponse(
         label=label,
         recording_ids=ids,
         summary=prim.summary(),
-        plot=_plot_data(prim, tips, req.grid),
+        plot=_plot_data(prim, tips if req.include_originals else None, req.grid),
         library_reset=reset,
         library=lib.labels,
     )
+    # the hot path of a live refit: pydantic's own JSON (a few ms less than FastAPI's
+    # re-validation and the standard library's encoder)
+    return Response(body.model_dump_json(), media_type="application/json")
+
+
+@router.post(
+    "/api/fit/all",
+    response_model=FitAllResponse,
+    summary="fit one grasp primitive per grasp label of the dataset",
+)
+def fit_all(req: FitAllRequest, state: State, session: Session) -> FitAllResponse:
+    labels = state.store.labels()
+    if not labels:
+        raise ParameterError("the dataset holds no recordings; upload some first")
+    params = req.model_params()
+    start = time.perf_counter()
+    prims = []
+    for label in labels:
+        ids = state.store.ids_with_label(label)
+        prims.append(_fit_one(state, label, ids, params, req.combine, req.n_steps)[0])
+    for prim in prims:
+        prim.centers_  # noqa: B018 - per-demonstration centres now, so classify is quick
+    lib, _ = _store(state, session, prims, params, req.combine, req.n_steps)
+    seconds = time.perf_counter() - start
+    for label in labels:
+        state.events.publish("model_fitted", session=session, grasp=label)
+    return FitAllResponse(library=lib.labels, fitted=len(prims), seconds=round(seconds, 4))
 
 
 def _params(lib: GraspLibrary) -> dict[str, Any]:

@@ -77,6 +77,9 @@ class FitRequest(_Strict):
     combine: Combine = "mean"
     n_steps: int = Field(33, ge=4, le=400, description="time steps per normalised demonstration")
     grid: int = Field(200, ge=2, le=2000, description="points of the model curve in the plot data")
+    include_originals: bool = Field(
+        True, description="send the normalised originals (false on a refit of the same grasp)"
+    )
 
     @model_validator(mode="after")
     def _check(self) -> FitRequest:
@@ -105,14 +108,45 @@ class PlotData(BaseModel):
     fingers: list[str]
     coords: list[str]
     steps: list[float] = Field(description="normalised time 1..N of the originals, (N,)")
-    originals: list[list[list[list[float]]]] = Field(
-        description="normalised originals [m], (D, 5, N, 3)"
+    originals: list[list[list[list[float]]]] | None = Field(
+        description="normalised originals [m], (D, 5, N, 3); null when not asked for"
     )
     grid: list[float] = Field(description="fine normalised time grid, (G,)")
     model: list[list[list[float]]] = Field(
         description="model fingertips on the grid [m], (5, G, 3)"
     )
     time_centers: list[list[float]] = Field(description="time centres per finger, (5, c)")
+    joints: list[list[float]] = Field(description="model joint angles on the grid [rad], (G, 20)")
+    duration_s: float = Field(description="real duration the normalised time 1..N spans [s]")
+
+
+class FitAllRequest(_Strict):
+    """``POST /api/fit/all``: one primitive per grasp label of the dataset."""
+
+    c: int = Field(10, ge=2, le=50, description="clusters per model (n_clusters)")
+    m: float = Field(2.0, gt=1.0, le=10.0, description="fuzzifier of the clustering")
+    m_proj: float = Field(2.0, gt=1.0, le=10.0, description="fuzzifier of the time memberships")
+    method: Method = "fce"
+    estimator: Estimator | None = None
+    alpha: float | None = Field(None, ge=0.0, le=1.0, description="elliptotype weight (fce)")
+    projection: Projection | None = None
+    combine: Combine = "mean"
+    n_steps: int = Field(33, ge=4, le=400, description="time steps per normalised demonstration")
+
+    @model_validator(mode="after")
+    def _check(self) -> FitAllRequest:
+        if self.c > self.n_steps:
+            raise ValueError(f"c ({self.c}) must not exceed n_steps ({self.n_steps})")
+        return self
+
+    def model_params(self) -> dict[str, Any]:
+        return FitRequest.model_params(self)  # type: ignore[arg-type]
+
+
+class FitAllResponse(BaseModel):
+    library: list[str] = Field(description="grasps now in the session's library")
+    fitted: int
+    seconds: float = Field(description="time the fits took [s]")
 
 
 class FitResponse(BaseModel):

@@ -1,4 +1,5 @@
-"""``studio serve [--host H] [--port P] [--data DATASET]``: the REST API (and later the web studio).
+"""``studio serve [--host H] [--port P] [--data DATASET] [--viser-port V | --no-viewer]``: the
+REST API, the web studio and its 3D hand viewer (viser, on its own port).
 
 To be registered in :mod:`studio.cli.main` (module ``studio.server.serve_cmd``); it has
 ``add_parser(sub)`` and ``run(args)`` like every command.
@@ -15,10 +16,11 @@ from studio.errors import ParameterError
 def add_parser(sub) -> None:
     p = sub.add_parser(
         "serve",
-        help="serve the REST API on a dataset (OpenAPI docs at /docs)",
-        description="Load the dataset once and serve the studio's REST API with uvicorn: "
+        help="serve the web studio and its REST API on a dataset",
+        description="Load the dataset once and serve the web studio (the page at "
+        "http://HOST:PORT/, the 3D hand from a viser server on --viser-port) and its REST API: "
         "recordings (list, upload, delete), fitting grasp primitives, model libraries, "
-        "classification and replay. Interactive documentation at http://HOST:PORT/docs.",
+        "classification, replay and saved sessions. API documentation at http://HOST:PORT/docs.",
     )
     p.add_argument(
         "--host",
@@ -39,19 +41,53 @@ def add_parser(sub) -> None:
         help="library JSON every session starts with (optional)",
     )
     p.add_argument(
+        "--session",
+        type=Path,
+        default=None,
+        help="a saved studio session (SESSIONS_DIR/NAME.studio.json): serve its dataset, and "
+        "start every browser session with its library (overrides --data and --models)",
+    )
+    p.add_argument(
+        "--sessions-dir",
+        type=Path,
+        default=None,
+        help="where the page saves studio sessions (default: the dataset folder's parent, "
+        "sessions/ for sessions/demo)",
+    )
+    p.add_argument(
         "--max-upload-mb", type=float, default=20.0, help="largest upload [MiB] (default 20)"
+    )
+    p.add_argument(
+        "--viser-port",
+        type=int,
+        default=8080,
+        help="TCP port of the 3D hand viewer (viser; default 8080, 0 = any free port; "
+        "a taken port moves on to the next free one)",
+    )
+    p.add_argument(
+        "--no-viewer",
+        action="store_true",
+        help="do not start the 3D hand viewer (the page then shows no 3D hand)",
     )
     p.set_defaults(func=run)
 
 
 def extensions_from(args: argparse.Namespace) -> list:
-    """Front-end hooks for :func:`studio.server.create_app`.
+    """Front-end hooks for :func:`studio.server.create_app`: the 3D hand viewer's routes.
 
-    The viser 3D hand plugs in here: a callable ``(app, state) -> None`` that starts the viser
-    server (its own port) and subscribes to ``state.events`` ("recording_added",
-    "model_fitted", "replayed", ...). None yet.
+    The viewer (viser on ``--viser-port``, same interface as ``--host``) is made and started
+    when ``create_app`` runs the extension; it stops at the app's shutdown. With
+    ``--no-viewer`` the routes are installed with the viewer disabled.
     """
-    return []
+    from studio.server.routes_viewer import viewer_extension
+
+    return [
+        viewer_extension(
+            host=getattr(args, "host", "127.0.0.1"),
+            port=getattr(args, "viser_port", 8080),
+            enabled=not getattr(args, "no_viewer", False),
+        )
+    ]
 
 
 def run(args: argparse.Namespace) -> int:
@@ -62,10 +98,28 @@ def run(args: argparse.Namespace) -> int:
 
     if not 0 < args.port < 65536:
         raise ParameterError(f"--port must be within 1..65535, got {args.port}")
+    if not 0 <= args.viser_port < 65536:
+        raise ParameterError(f"--viser-port must be within 0..65535, got {args.viser_port}")
     if not args.max_upload_mb > 0:
         raise ParameterError(f"--max-upload-mb must be > 0, got {args.max_upload_mb}")
     library = GraspLibrary.load(args.models) if args.models else None
-    app = create_app(args.data, int(args.max_upload_mb * 2**20), library, extensions_from(args))
+    sessions_dir = args.sessions_dir
+    if args.session is not None:
+        from studio.server.saved_sessions import read_session
+
+        saved = read_session(args.session)
+        args.data, library = saved.dataset, saved.library
+        sessions_dir = sessions_dir or Path(args.session).parent
+        print(
+            f"studio: session {saved.name!r} saved {saved.saved_at}: {len(library.labels)} grasps"
+        )
+    app = create_app(
+        args.data,
+        int(args.max_upload_mb * 2**20),
+        library,
+        extensions_from(args),
+        sessions_dir=sessions_dir,
+    )
     store = app.state.studio.store
     host = f"[{args.host}]" if ":" in args.host else args.host
     print(f"studio: {len(store.ids())} recordings of {len(store.labels())} grasps from {args.data}")
@@ -75,5 +129,14 @@ def run(args: argparse.Namespace) -> int:
         f"studio: serving on http://{host}:{args.port}  (API docs: http://{host}:{args.port}/docs)",
         flush=True,
     )
-    uvicorn.run(app, host=args.host, port=args.port, log_level="warning")
+    viewer = app.state.studio.viewer
+    if viewer is None:
+        print("studio: 3D viewer disabled (--no-viewer)", flush=True)
+    else:
+        print(f"studio: 3D viewer on http://{host}:{viewer.port}/ (viser)", flush=True)
+    try:
+        uvicorn.run(app, host=args.host, port=args.port, log_level="warning")
+    finally:
+        if viewer is not None:
+            viewer.stop()  # also stopped by the app's shutdown hook; stop() is idempotent
     return 0

@@ -198,12 +198,21 @@ class StudioState:
         data_dir: dataset folder.
         max_upload_bytes: limit of a request body and of each uploaded file.
         library: initial library of every session (None: empty).
+        sessions_dir: where studio sessions are saved (None: ``data_dir``'s parent).
+
+    ``viewer`` is the 3D hand viewer when an extension started one (else None).
     """
 
     def __init__(
-        self, data_dir: Path, max_upload_bytes: int, library: GraspLibrary | None = None
+        self,
+        data_dir: Path,
+        max_upload_bytes: int,
+        library: GraspLibrary | None = None,
+        sessions_dir: Path | None = None,
     ) -> None:
         self.store = DatasetStore(Path(data_dir))
         self.max_upload_bytes = int(max_upload_bytes)
         self.sessions = SessionLibraries(library)
         self.events = Events()
+        self.sessions_dir = Path(sessions_dir) if sessions_dir else self.store.folder.parent
+        self.viewer: Any = None

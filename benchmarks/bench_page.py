@@ -1,0 +1,166 @@
+"""The web studio's speed in a real browser (Debian's Chromium under Playwright).
+
+1. Slider to redrawn plots: the cluster count slider is moved like a user (a new value and
+   an ``input`` event), and the page measures from that event to the paint of the refitted
+   plots (``window.studio.lastRedraw.ms``: the POST /api/fit round trip, the JSON, the 15
+   Bokeh subplots and two animation frames). Printed: median, 95th percentile, max.
+2. 3D playback: the model plays forward at 1x for a few seconds; printed are the frames per
+   second the page drew and sent, the postures per second the server applied to the viser
+   hand, the frames per second the viser client rendered (counted inside its iframe), and how
+   far the page's clock drifted from real time (falling behind would show as a lag).
+
+    python benchmarks/bench_page.py [--moves 60] [--play-seconds 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from live_server import REPO, browser_missing_reason, chromium, copy_dataset, studio_server  # noqa: E402
+
+
+def percentile(values, q) -> float:
+    return float(np.percentile(np.asarray(values, dtype=float), q))
+
+
+def slider_latency(page, moves: int) -> list[float]:
+    values = [4, 6, 8, 10, 12, 14, 16, 9, 5, 11]
+    times = []
+    for k in range(moves):
+        c = values[k % len(values)]
+        if page.evaluate("window.studio.lastRedraw && window.studio.lastRedraw.c") == c:
+            c += 1
+        before = page.evaluate("window.studio.redraws")
+        page.eval_on_selector(
+            "#c",
+            "(el, v) => { el.value = String(v); el.dispatchEvent(new Event('input', {bubbles: true})); }",
+            c,
+        )
+        page.wait_for_function(
+            f"window.studio.redraws > {before} && window.studio.lastRedraw.c === {c}",
+            timeout=20_000,
+        )
+        times.append(page.evaluate("window.studio.lastRedraw.ms"))
+        page.wait_for_timeout(30)  # a user does not move the slider in the same frame
+    return times
+
+
+def viewer_state(url: str, session: str) -> dict:
+    req = urllib.request.Request(url + "/api/viewer/state", headers={"studio-session": session})
+    with urllib.request.urlopen(req, timeout=5) as resp:
+        return json.loads(resp.read())
+
+
+COUNT_RAF = """() => new Promise(resolve => {
+  let n = 0; const t0 = performance.now();
+  function tick() { n++; if (performance.now() - t0 < 2000) requestAnimationFrame(tick);
+                    else resolve(n / ((performance.now() - t0) / 1000)); }
+  requestAnimationFrame(tick);
+})"""
+
+
+def playback(page, url: str, seconds: float) -> dict:
+    session = page.evaluate("window.studio.session")
+    page.wait_for_function(
+        "fetch('/api/viewer', {headers: {'studio-session': window.studio.session}})"
+        ".then(r => r.json()).then(j => j.clients >= 1)",
+        timeout=30_000,
+    )
+    received = {"n": 0}
+
+    def on_ws(ws):
+        if "/studio/" in ws.url:
+            ws.on("framereceived", lambda _payload: received.__setitem__("n", received["n"] + 1))
+
+    page.on("websocket", on_ws)
+    page.reload()
+    page.wait_for_function("window.studio && window.studio.ready === true", timeout=30_000)
+    session = page.evaluate("window.studio.session")
+    page.wait_for_function(
+        "fetch('/api/viewer', {headers: {'studio-session': window.studio.session}})"
+        ".then(r => r.json()).then(j => j.clients >= 1)",
+        timeout=30_000,
+    )
+    page.select_option("#speed", "1")
+    # long playback: loop the model by scrubbing back whenever it reaches the end
+    server0 = viewer_state(url, session)
+    frames0 = page.evaluate("window.studio.player.frames")
+    recv0 = received["n"]
+    page.locator("#play-forward").click()
+    t0 = time.perf_counter()
+    drifts, lags = [], []
+    viser_fps = None
+    while time.perf_counter() - t0 < seconds:
+        player = page.evaluate("window.studio.player")
+        state = viewer_state(url, session)
+        lags.append(abs(player["x"] - state["t"]))
+        if not player["playing"]:
+            page.locator("#play-forward").click()
+        page.wait_for_timeout(200)
+    elapsed = time.perf_counter() - t0
+    viser_frame = next((f for f in page.frames if "/studio/" in (f.url or "") or f.name == "viewer"), None)
+    if viser_frame is None:
+        viser_frame = next((f for f in page.frames if f != page.main_frame), None)
+    if viser_frame is not None:
+        viser_fps = viser_frame.evaluate(COUNT_RAF)
+    page.locator("#pause").click()
+    frames = page.evaluate("window.studio.player.frames") - frames0
+    state = viewer_state(url, session)
+    return {
+        "seconds": elapsed,
+        "page_fps": frames / elapsed,
+        "server_fps": (state["frames"] - server0["frames"]) / elapsed,
+        "viser_messages_per_s": (received["n"] - recv0) / elapsed,
+        "viser_render_fps": viser_fps,
+        "lag_steps_median": float(np.median(lags)) if lags else float("nan"),
+        "lag_steps_max": float(np.max(lags)) if lags else float("nan"),
+    }
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--moves", type=int, default=60, help="slider moves to time (default 60)")
+    ap.add_argument("--play-seconds", type=float, default=5.0, help="playback to measure [s]")
+    args = ap.parse_args()
+    reason = browser_missing_reason()
+    if reason:
+        print(f"cannot run: {reason}")
+        return 2
+    with tempfile.TemporaryDirectory() as tmp:
+        data = copy_dataset(REPO / "sessions" / "demo", Path(tmp) / "demo")
+        with studio_server(data, sessions_dir=Path(tmp)) as live, chromium() as browser:
+            page = browser.new_page(viewport={"width": 1600, "height": 1000})
+            page.goto(live.url + "/")
+            page.wait_for_function("window.studio && window.studio.ready === true", timeout=30_000)
+            slider_latency(page, 5)  # warm-up
+            times = slider_latency(page, args.moves)
+            print(f"slider -> redrawn plots, {len(times)} moves of the cluster count (ms):")
+            print(
+                f"  median {percentile(times, 50):.1f}  p95 {percentile(times, 95):.1f}  "
+                f"max {max(times):.1f}   (budget: p95 <= 150)"
+            )
+            play = playback(page, live.url, args.play_seconds)
+            print(f"3D playback, model forward at 1x for {play['seconds']:.1f} s:")
+            print(f"  page frames drawn and sent     {play['page_fps']:.1f} /s")
+            print(f"  postures applied by the server {play['server_fps']:.1f} /s")
+            print(f"  viser messages received        {play['viser_messages_per_s']:.1f} /s")
+            if play["viser_render_fps"] is not None:
+                print(f"  viser client render rate       {play['viser_render_fps']:.1f} fps")
+            print(
+                f"  applied posture behind the page clock: median {play['lag_steps_median']:.3f}, "
+                f"max {play['lag_steps_max']:.3f} steps (budget: >= 30 fps, no growing lag)"
+            )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

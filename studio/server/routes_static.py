@@ -1,0 +1,110 @@
+"""The page: ``/`` and ``/static/*`` from ``frontend_static/``, BokehJS from the installed
+``bokeh`` package at ``/vendor/*``, and ``/api/config`` (what the page's controls offer).
+
+BokehJS is served from the Python package's own files, so the repository holds no copy of
+it and nothing is downloaded at run time.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from fastapi import APIRouter, FastAPI
+from fastapi.responses import FileResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
+
+from studio import __version__
+from studio.errors import FormatError
+from studio.gloves.library import shipped_glove_maps
+from studio.recognition.classify import NORMS
+from studio.server.deps import State
+from studio.server.errors import NotFoundError
+
+FRONTEND_DIR = Path(__file__).resolve().parents[2] / "frontend_static"
+VENDOR_FILES = ("bokeh.min.js", "bokeh-api.min.js")
+UPLOAD_FORMATS = ("auto", "mcap", "csv", "ninapro")
+METHODS = ("fce", "gk", "fcm")
+
+PAGE_HEADERS = {"origin-agent-cluster": "?1"}
+"""Asks the browser to keep the page in an agent cluster (and, where it can, a process) of
+its own origin: the viser iframe is on the same host, another port, and its software-WebGL
+renders would otherwise share the page's main thread."""
+
+router = APIRouter(tags=["page"])
+
+
+def bokeh_js_dir() -> Path:
+    """The folder of BokehJS's minified files inside the installed ``bokeh`` package."""
+    try:
+        import bokeh
+    except ImportError as exc:  # pragma: no cover - a declared dependency
+        raise FormatError("the page needs the 'bokeh' package (pip install bokeh)") from exc
+    return Path(bokeh.__file__).parent / "server" / "static" / "js"
+
+
+@router.get("/vendor/{name}", include_in_schema=False)
+def vendor(name: str) -> FileResponse:
+    if name not in VENDOR_FILES:
+        raise NotFoundError("vendor file", name, VENDOR_FILES)
+    path = bokeh_js_dir() / name
+    if not path.is_file():  # pragma: no cover - a broken bokeh install
+        raise NotFoundError("vendor file", name, [])
+    return FileResponse(
+        path, media_type="text/javascript", headers={"cache-control": "max-age=86400"}
+    )
+
+
+def merge_presets(labels: list[str]) -> dict[str, str]:
+    """Named groupings of grasp labels for the classify panel: none, the paper's, the demo's."""
+    from studio.demo import DEFAULT_MERGE_GROUPS
+    from studio.recognition.merge import PAPER_GROUPS
+
+    presets = {"none": ""}
+    for name, groups in (("paper", PAPER_GROUPS), ("demo", DEFAULT_MERGE_GROUPS)):
+        kept = [g for g in (tuple(x for x in grp if x in labels) for grp in groups) if len(g) > 1]
+        text = ";".join(",".join(g) for g in kept)
+        if kept and text not in presets.values():
+            presets[name] = text
+    return presets
+
+
+@router.get("/api/config", summary="what the page's controls offer, and their defaults")
+def config(state: State) -> dict[str, Any]:
+    from studio.server.schemas import FitRequest
+
+    fields = FitRequest.model_fields
+    return {
+        "version": __version__,
+        "viewer": {"enabled": state.viewer is not None},
+        "defaults": {
+            "c": fields["c"].default,
+            "m": fields["m"].default,
+            "m_proj": fields["m_proj"].default,
+            "method": "fce",
+            "combine": fields["combine"].default,
+            "n_steps": fields["n_steps"].default,
+        },
+        "limits": {"c": [2, 50], "m": [1.05, 10.0], "m_proj": [1.05, 10.0]},
+        "methods": list(METHODS),
+        "norms": list(NORMS),
+        "merge_presets": merge_presets(state.store.labels()),
+        "sensor_maps": shipped_glove_maps(),
+        "formats": list(UPLOAD_FORMATS),
+        "max_upload_bytes": state.max_upload_bytes,
+    }
+
+
+def install_page(app: FastAPI, frontend: Path = FRONTEND_DIR) -> None:
+    """Serve the page's files; ``/`` is its index.html (a JSON 404 if the folder is missing)."""
+    app.include_router(router)
+
+    @app.get("/", include_in_schema=False, response_model=None)
+    def index() -> FileResponse | JSONResponse:
+        page = frontend / "index.html"
+        if not page.is_file():
+            return JSONResponse({"error": f"the page is missing ({page})"}, status_code=404)
+        return FileResponse(page, headers={"cache-control": "no-cache", **PAGE_HEADERS})
+
+    if frontend.is_dir():
+        app.mount("/static", StaticFiles(directory=frontend), name="static")

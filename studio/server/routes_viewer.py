@@ -1,0 +1,209 @@
+"""``/api/viewer``, ``/api/viewer/state`` and the ``/api/viewer/ws`` socket: the page drives
+its session's 3D hand (docs/web_contract.md, "The 3D viewer").
+
+Install with ``create_app(..., extensions=[viewer_extension(host=..., port=...)])`` (or
+``viewer_extension(HandViewer(...))``): the extension starts the viewer, puts it in
+``state.viewer`` and stops it at app shutdown. ``viewer_extension(enabled=False)`` installs
+the same routes with the viewer disabled: ``GET /api/viewer`` says ``enabled: false`` and
+the socket closes with a reason.
+
+Socket messages (JSON text): ``{"q": [20 floats, rad], "t": float}`` shows a posture
+(newest wins: a posture not yet applied is replaced by the next, see
+:meth:`HandViewer.offer_posture`); ``{"object": label | null}`` shows a demo grasp's object
+(placed off the event loop). Bad messages are answered ``{"error": "..."}``; the socket
+stays open.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import re
+from typing import Any
+
+from fastapi import APIRouter, FastAPI, Request, WebSocket, WebSocketDisconnect
+from fastapi.responses import JSONResponse
+from pydantic import BaseModel, Field
+
+from studio.errors import StudioError
+from studio.server.app import Extension
+from studio.server.deps import SESSION_HEADER, Session, State
+from studio.server.state import DEFAULT_SESSION, StudioState
+from studio.viewer import HandViewer
+from studio.viewer.objects import check_label
+from studio.viewer.sessions import valid_session
+
+log = logging.getLogger("studio.server")
+router = APIRouter(tags=["viewer"])
+
+DISABLED_REASON = "the 3D viewer is disabled (studio serve was started with --no-viewer)"
+CLOSE_DISABLED = 1013  # try again later
+CLOSE_BAD_SESSION = 1008  # policy violation
+_HOST_RE = re.compile(r"^(\[[0-9A-Fa-f:.%]+\]|[A-Za-z0-9.-]+)$")
+_USAGE = "expected {'q': [20 joint angles, rad], 't': number} or {'object': label | null}"
+
+
+class ViewerInfo(BaseModel):
+    enabled: bool = Field(description="whether a viser viewer runs")
+    url: str | None = Field(description="the iframe src for this session (null: disabled)")
+    clients: int = Field(description="viser clients showing this session's hand")
+
+
+class ViewerState(BaseModel):
+    session: str
+    frames: int = Field(description="postures applied")
+    received: int = Field(description="postures received (applied or superseded)")
+    t: float | None = Field(description="playback abscissa of the newest applied posture")
+    q: list[float] = Field(description="newest applied posture, 20 joint angles [rad]")
+    clients: int
+    object: str | None = Field(description="demo grasp whose object is shown")
+
+
+def page_hostname(request: Request) -> str:
+    """The hostname the page was loaded from (Host header without the port)."""
+    header = request.headers.get("host", "")
+    if header.startswith("["):  # IPv6 literal: keep the brackets, drop the port
+        host = header[: header.find("]") + 1]
+    else:
+        host = header.rsplit(":", 1)[0]
+    if not _HOST_RE.match(host):
+        host = request.url.hostname or "localhost"
+    return host if _HOST_RE.match(host) else "localhost"
+
+
+@router.get("/api/viewer", response_model=ViewerInfo, summary="the 3D viewer's URL for you")
+def viewer_info(request: Request, state: State, session: Session) -> ViewerInfo:
+    viewer: HandViewer | None = state.viewer
+    if viewer is None or not viewer.running:
+        return ViewerInfo(enabled=False, url=None, clients=0)
+    return ViewerInfo(
+        enabled=True,
+        url=viewer.url(page_hostname(request), session),
+        clients=viewer.clients(session),
+    )
+
+
+@router.get(
+    "/api/viewer/state",
+    response_model=ViewerState,
+    summary="what your session's 3D hand shows (tests, benchmarks)",
+    responses={503: {"description": "the viewer is disabled"}},
+)
+def viewer_state(state: State, session: Session) -> Any:
+    viewer: HandViewer | None = state.viewer
+    if viewer is None or not viewer.running:
+        return JSONResponse({"error": DISABLED_REASON}, status_code=503)
+    return ViewerState(session=session, **viewer.state(session))
+
+
+class _Socket:
+    """One page's viewer socket: parse, validate, hand over; errors go back as JSON."""
+
+    def __init__(self, websocket: WebSocket, viewer: HandViewer, session: str) -> None:
+        self.websocket = websocket
+        self.viewer = viewer
+        self.session = session
+        self.placing: set[asyncio.Task] = set()
+
+    async def error(self, message: str) -> None:
+        try:
+            await self.websocket.send_json({"error": message})
+        except Exception:  # noqa: BLE001 - the page left; nothing to tell
+            pass
+
+    async def handle(self, text: str | None) -> None:
+        if text is None:
+            await self.error(f"send JSON text messages, not binary; {_USAGE}")
+            return
+        try:
+            data = json.loads(text)
+        except ValueError as exc:
+            await self.error(f"message is not JSON ({exc}); {_USAGE}")
+            return
+        if not isinstance(data, dict) or not ("q" in data or "object" in data):
+            await self.error(f"message has neither 'q' nor 'object'; {_USAGE}")
+            return
+        try:
+            if "q" in data:
+                self.viewer.offer_posture(self.session, data["q"], data.get("t"))
+            if "object" in data:
+                self.place(check_label(data["object"]))
+        except StudioError as exc:
+            await self.error(str(exc))
+        except Exception as exc:  # noqa: BLE001 - a bug; answer it, keep the socket alive
+            log.exception("viewer socket message failed: %.200s", text)
+            await self.error(f"internal error ({type(exc).__name__}: {exc}); please report it")
+
+    def place(self, label: str | None) -> None:
+        async def run() -> None:
+            try:
+                await asyncio.to_thread(self.viewer.show_object, self.session, label)
+            except StudioError as exc:
+                await self.error(f"object {label!r}: {exc}")
+            except Exception as exc:  # noqa: BLE001 - a bug; keep the socket alive
+                log.exception("showing object %r failed", label)
+                await self.error(f"object {label!r}: internal error ({type(exc).__name__})")
+
+        task = asyncio.get_running_loop().create_task(run())
+        self.placing.add(task)
+        task.add_done_callback(self.placing.discard)
+
+
+@router.websocket("/api/viewer/ws")
+async def viewer_socket(websocket: WebSocket) -> None:
+    """Postures and objects for the session's hand (``?session=<id>``, else the cookie)."""
+    await websocket.accept()
+    viewer: HandViewer | None = websocket.app.state.studio.viewer
+    if viewer is None or not viewer.running:
+        await websocket.send_json({"error": DISABLED_REASON})
+        await websocket.close(CLOSE_DISABLED, DISABLED_REASON)
+        return
+    session = (
+        websocket.query_params.get("session")
+        or websocket.cookies.get(SESSION_HEADER)
+        or DEFAULT_SESSION
+    )
+    if not valid_session(session):
+        reason = f"session must be 1-64 letters, digits, '_' or '-', got {session[:64]!r}"
+        await websocket.send_json({"error": reason})
+        await websocket.close(CLOSE_BAD_SESSION, reason[:120])
+        return
+    socket = _Socket(websocket, viewer, session)
+    try:
+        while True:
+            message = await websocket.receive()
+            if message["type"] == "websocket.disconnect":
+                break
+            await socket.handle(message.get("text"))
+    except WebSocketDisconnect:
+        pass
+
+
+def viewer_extension(
+    viewer: HandViewer | None = None,
+    *,
+    host: str = "127.0.0.1",
+    port: int | None = 8080,
+    enabled: bool = True,
+) -> Extension:
+    """The :data:`studio.server.app.Extension` installing the viewer routes.
+
+    Args:
+        viewer: a viewer to use (started here if not running yet); None makes one.
+        host: interface of a viewer made here.
+        port: viser port of a viewer made here (0 or None: any free port).
+        enabled: False installs the routes with the viewer disabled (``--no-viewer``).
+
+    The viewer is started when ``create_app`` runs the extension, stored in
+    ``state.viewer`` and stopped at the app's shutdown (``stop()`` is idempotent).
+    """
+
+    def install(app: FastAPI, state: StudioState) -> None:
+        if enabled:
+            started = (viewer or HandViewer(host=host, port=port)).start()
+            state.viewer = started
+            app.router.add_event_handler("shutdown", started.stop)
+        app.include_router(router)
+
+    return install

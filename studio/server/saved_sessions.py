@@ -1,0 +1,194 @@
+"""Studio sessions saved under ``sessions/``: the dataset, the page's parameters and the
+fitted library, in one JSON file ``<name>.studio.json``.
+
+Format (``"format": "grasp-studio.session"``, version 1)::
+
+    {"format", "version", "name", "saved_at": ISO 8601 UTC,
+     "dataset": folder of the recordings (relative to the session file's folder when inside
+                it, as ``demo`` for ``sessions/demo``; else absolute),
+     "recording_ids": the dataset's recording ids when saved,
+     "parameters": the page's state (slider values, selection; a JSON object),
+     "library": a grasp library (see studio.primitives.library)}
+
+A file is written atomically and never overwritten unless asked, so a save cannot lose an
+earlier session.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from studio.atomic import atomic_write_text
+from studio.errors import FormatError, ParameterError, StudioError
+from studio.primitives import GraspLibrary
+
+SESSION_FORMAT = "grasp-studio.session"
+SESSION_VERSION = 1
+SUFFIX = ".studio.json"
+MAX_PARAMETERS_BYTES = 64 * 1024
+_NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+
+
+class SessionExistsError(StudioError):
+    """A save under a name already taken, without ``overwrite`` (HTTP 409)."""
+
+
+class DatasetMismatchError(StudioError):
+    """A session saved on another dataset than the one being served (HTTP 409)."""
+
+
+def check_name(name: str) -> str:
+    """A session name: 1-64 letters, digits, ``_ . -``, starting with a letter or digit."""
+    if not isinstance(name, str) or not _NAME_RE.match(name) or name.endswith(".."):
+        raise ParameterError(
+            f"session name must be 1-64 letters, digits, '_', '.' or '-', starting with a "
+            f"letter or digit; got {str(name)[:80]!r}"
+        )
+    return name
+
+
+@dataclass(frozen=True)
+class SavedSession:
+    """One saved studio session (see the module docstring for the fields)."""
+
+    name: str
+    saved_at: str
+    dataset: Path
+    recording_ids: list[str]
+    parameters: dict[str, Any]
+    library: GraspLibrary
+
+    def to_dict(self, base: Path | None = None) -> dict[str, Any]:
+        """The JSON document; ``dataset`` relative to ``base`` when it lies inside it."""
+        dataset = self.dataset.resolve()
+        if base is not None and dataset.is_relative_to(Path(base).resolve()):
+            dataset = dataset.relative_to(Path(base).resolve())
+        return {
+            "format": SESSION_FORMAT,
+            "version": SESSION_VERSION,
+            "name": self.name,
+            "saved_at": self.saved_at,
+            "dataset": dataset.as_posix(),
+            "recording_ids": list(self.recording_ids),
+            "parameters": self.parameters,
+            "library": self.library.to_dict(),
+        }
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "saved_at": self.saved_at,
+            "dataset": str(self.dataset),
+            "recordings": len(self.recording_ids),
+            "grasps": self.library.labels,
+            "parameters": self.parameters,
+        }
+
+    @classmethod
+    def from_dict(cls, doc: Any, source: str, base: Path | None = None) -> SavedSession:
+        """Parse a document; a relative ``dataset`` is taken relative to ``base``."""
+        if not isinstance(doc, dict) or doc.get("format") != SESSION_FORMAT:
+            raise FormatError(
+                f'{source}: not a studio session (expected "format": "{SESSION_FORMAT}")'
+            )
+        if doc.get("version") != SESSION_VERSION:
+            raise FormatError(
+                f"{source}: session version {doc.get('version')!r} is not supported "
+                f"(this studio reads version {SESSION_VERSION})"
+            )
+        missing = [k for k in ("name", "dataset", "parameters", "library") if k not in doc]
+        if missing:
+            raise FormatError(f"{source}: missing fields {', '.join(missing)}")
+        if not isinstance(doc["parameters"], dict):
+            raise FormatError(f"{source}: 'parameters' must be a JSON object")
+        ids = doc.get("recording_ids", [])
+        if not isinstance(ids, list) or not all(isinstance(i, str) for i in ids):
+            raise FormatError(f"{source}: 'recording_ids' must be a list of strings")
+        return cls(
+            name=str(doc["name"]),
+            saved_at=str(doc.get("saved_at", "")),
+            dataset=(Path(base or ".") / str(doc["dataset"])).resolve(),
+            recording_ids=ids,
+            parameters=doc["parameters"],
+            library=GraspLibrary.from_dict(doc["library"], source=f"{source} (library)"),
+        )
+
+
+def session_path(folder: Path, name: str) -> Path:
+    return Path(folder) / f"{check_name(name)}{SUFFIX}"
+
+
+def save_session(
+    folder: Path,
+    name: str,
+    dataset: Path,
+    recording_ids: list[str],
+    parameters: dict[str, Any],
+    library: GraspLibrary,
+    overwrite: bool = False,
+) -> SavedSession:
+    """Write ``<folder>/<name>.studio.json`` atomically.
+
+    Raises:
+        ParameterError: a bad name, or parameters that are not a small JSON object.
+        SessionExistsError: the name is taken and ``overwrite`` is false.
+    """
+    path = session_path(folder, name)
+    if not isinstance(parameters, dict):
+        raise ParameterError("parameters must be a JSON object")
+    if len(json.dumps(parameters)) > MAX_PARAMETERS_BYTES:
+        raise ParameterError(f"parameters exceed {MAX_PARAMETERS_BYTES} bytes of JSON")
+    if path.exists() and not overwrite:
+        raise SessionExistsError(
+            f"a session named {name!r} exists already; choose another name or overwrite it"
+        )
+    saved = SavedSession(
+        name=name,
+        saved_at=datetime.now(UTC).isoformat(timespec="seconds"),
+        dataset=Path(dataset).resolve(),
+        recording_ids=list(recording_ids),
+        parameters=parameters,
+        library=library,
+    )
+    Path(folder).mkdir(parents=True, exist_ok=True)
+    atomic_write_text(path, json.dumps(saved.to_dict(base=Path(folder))))
+    return saved
+
+
+def read_session(path: Path) -> SavedSession:
+    """Read a session file (FormatError naming the file when it is not one)."""
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise FormatError(f"{path}: no such session file") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise FormatError(f"{path.name}: not valid JSON ({exc})") from None
+    return SavedSession.from_dict(doc, path.name, base=path.parent)
+
+
+def list_sessions(folder: Path) -> tuple[list[SavedSession], dict[str, str]]:
+    """The readable sessions of ``folder`` (newest first) and the unreadable ones' errors."""
+    sessions, errors = [], {}
+    for path in sorted(Path(folder).glob(f"*{SUFFIX}")):
+        try:
+            sessions.append(read_session(path))
+        except StudioError as exc:
+            errors[path.name] = str(exc)
+    sessions.sort(key=lambda s: s.saved_at, reverse=True)
+    return sessions, errors
+
+
+def check_dataset(saved: SavedSession, served: Path) -> None:
+    """DatasetMismatchError unless ``saved`` was made on the dataset folder ``served``."""
+    if saved.dataset.resolve() != Path(served).resolve():
+        raise DatasetMismatchError(
+            f"session {saved.name!r} was saved on the dataset {saved.dataset}, but this server "
+            f"serves {Path(served).resolve()}; restart with "
+            f"'studio serve --session <sessions folder>/{saved.name}{SUFFIX}'"
+        )

@@ -1,0 +1,218 @@
+"""The hand's viser scene tree, read from the one URDF (:func:`studio.hand.urdf_from_spec`).
+
+Every URDF link becomes a frame node nested under its parent link, so viser composes the
+kinematic chain itself: ``/hand`` is the palm (the hand base frame of
+:mod:`studio.hand.spec`: ``+z`` distal along the middle finger, ``+x`` palmar, ``+y``
+towards the thumb), ``/hand/index_knuckle/index_proximal/...`` its children, down to the
+fixed ``{finger}_tip`` frames. A link's visuals (the URDF's boxes, cylinders and spheres)
+are child nodes ``<link node>/geom<k>`` of its frame.
+
+A joint's frame pose in its parent is the URDF ``origin`` times the rotation ``q`` about the
+joint axis: the position is fixed, so a posture only changes the 20 joint frames'
+orientations, computed here for all joints at once (quaternion product, no loop).
+Lengths in metres, angles in radians, quaternions scalar first (w, x, y, z) as viser uses.
+"""
+
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass
+
+import numpy as np
+
+from studio.errors import HandModelError
+from studio.hand.generate import urdf_from_spec
+from studio.hand.joints import JOINT_NAMES
+from studio.hand.quaternions import wxyz_from_matrix
+from studio.hand.spec import DEFAULT_HAND, HandSpec
+
+ROOT_NODE = "/hand"
+"""Scene node of the palm (the hand base frame)."""
+
+
+def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton products ``a * b`` of quaternions (w, x, y, z), shapes (..., 4) -> (..., 4)."""
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=-1,
+    )
+
+
+@dataclass(frozen=True)
+class Visual:
+    """One primitive of a link, in the link's frame.
+
+    Attributes:
+        shape: ``"box"``, ``"cylinder"`` (axis ``+z``) or ``"sphere"``.
+        size: box full extents (x, y, z), cylinder (radius, length), sphere (radius,) [m].
+        position: centre in the link frame [m], (3,).
+        wxyz: orientation in the link frame, (4,).
+        rgb: colour, 0-255 integers (3,).
+    """
+
+    shape: str
+    size: tuple[float, ...]
+    position: tuple[float, float, float]
+    wxyz: tuple[float, float, float, float]
+    rgb: tuple[int, int, int]
+
+
+@dataclass(frozen=True)
+class LinkNode:
+    """A URDF link as a scene node.
+
+    Attributes:
+        link: URDF link name.
+        node: scene node name, e.g. ``/hand/index_knuckle/index_proximal``.
+        joint: name of the joint that moves it (None for the palm).
+        revolute: whether that joint turns with q (False: fixed, e.g. the tip frames).
+        position: joint origin in the parent link's frame [m], (3,).
+        wxyz: joint origin orientation in the parent link's frame at q = 0, (4,).
+        axis: unit rotation axis in the joint frame, (3,) (zeros for a fixed joint).
+        visuals: the link's primitives.
+    """
+
+    link: str
+    node: str
+    joint: str | None
+    revolute: bool
+    position: tuple[float, float, float]
+    wxyz: tuple[float, float, float, float]
+    axis: tuple[float, float, float]
+    visuals: tuple[Visual, ...]
+
+
+def _rgb(visual, materials: dict) -> tuple[int, int, int]:
+    material = visual.material
+    color = getattr(material, "color", None)
+    if color is None and material is not None:
+        color = getattr(materials.get(material.name), "color", None)
+    rgba = np.asarray(color.rgba if color is not None else (0.8, 0.7, 0.6, 1.0), dtype=float)
+    return tuple(int(round(255 * c)) for c in np.clip(rgba[:3], 0.0, 1.0))  # type: ignore[return-value]
+
+
+def _visual(visual, materials: dict) -> Visual:
+    geometry = visual.geometry
+    origin = np.eye(4) if visual.origin is None else np.asarray(visual.origin, dtype=float)
+    if geometry.box is not None:
+        shape, size = "box", tuple(float(s) for s in geometry.box.size)
+    elif geometry.cylinder is not None:
+        shape, size = "cylinder", (float(geometry.cylinder.radius), float(geometry.cylinder.length))
+    elif geometry.sphere is not None:
+        shape, size = "sphere", (float(geometry.sphere.radius),)
+    else:
+        raise HandModelError("the hand URDF may only hold box, cylinder and sphere visuals")
+    return Visual(
+        shape,
+        size,
+        tuple(origin[:3, 3].tolist()),  # type: ignore[arg-type]
+        tuple(wxyz_from_matrix(origin[:3, :3]).tolist()),  # type: ignore[arg-type]
+        _rgb(visual, materials),
+    )
+
+
+def parse_urdf(urdf: str) -> tuple[LinkNode, ...]:
+    """The links of a URDF as scene nodes, parents before children.
+
+    Args:
+        urdf: URDF XML text with one root link (the palm).
+
+    Returns:
+        One :class:`LinkNode` per link; the root is :data:`ROOT_NODE`.
+    """
+    import yourdfpy  # type: ignore[import-untyped]
+
+    robot = yourdfpy.URDF.load(
+        io.StringIO(urdf),
+        build_scene_graph=False,
+        build_collision_scene_graph=False,
+        load_meshes=False,
+        load_collision_meshes=False,
+    ).robot
+    materials = {m.name: m for m in robot.materials}
+    joint_of = {j.child: j for j in robot.joints}
+    children: dict[str, list[str]] = {}
+    for joint in robot.joints:
+        children.setdefault(joint.parent, []).append(joint.child)
+    roots = [link.name for link in robot.links if link.name not in joint_of]
+    if len(roots) != 1:
+        raise HandModelError(f"the hand URDF needs exactly one root link; got {roots}")
+    links = {link.name: link for link in robot.links}
+    out: list[LinkNode] = []
+    stack = [(roots[0], ROOT_NODE)]
+    while stack:
+        name, node = stack.pop(0)
+        joint = joint_of.get(name)
+        origin = np.eye(4) if joint is None or joint.origin is None else np.asarray(joint.origin)
+        revolute = joint is not None and joint.type in ("revolute", "continuous")
+        if joint is not None and not revolute and joint.type != "fixed":
+            raise HandModelError(f"joint {joint.name!r}: only revolute and fixed joints render")
+        axis = np.asarray(joint.axis, dtype=float) if revolute else np.zeros(3)
+        if revolute:
+            axis = axis / np.linalg.norm(axis)
+        out.append(
+            LinkNode(
+                link=name,
+                node=node,
+                joint=None if joint is None else joint.name,
+                revolute=revolute,
+                position=tuple(origin[:3, 3].tolist()),  # type: ignore[arg-type]
+                wxyz=tuple(wxyz_from_matrix(origin[:3, :3]).tolist()),  # type: ignore[arg-type]
+                axis=tuple(axis.tolist()),  # type: ignore[arg-type]
+                visuals=tuple(_visual(v, materials) for v in links[name].visuals),
+            )
+        )
+        stack += [(child, f"{node}/{child}") for child in children.get(name, [])]
+    return tuple(out)
+
+
+class HandLayout:
+    """The hand's scene nodes and the joint-frame orientations of a posture.
+
+    Args:
+        spec: the hand definition (the URDF is generated from it).
+        scale: hand-size factor (every length times ``scale``).
+
+    Attributes:
+        links: every link node, parents first.
+        joint_links: the 20 revolute links, in :data:`JOINT_NAMES` order.
+        lower, upper: the joint limits [rad], (20,) each, in :data:`JOINT_NAMES` order.
+    """
+
+    def __init__(self, spec: HandSpec = DEFAULT_HAND, scale: float = 1.0) -> None:
+        self.links = parse_urdf(urdf_from_spec(spec.scaled(float(scale))))
+        by_joint = {link.joint: link for link in self.links if link.revolute}
+        missing = [name for name in JOINT_NAMES if name not in by_joint]
+        if missing or len(by_joint) != len(JOINT_NAMES):
+            raise HandModelError(f"the hand URDF lacks revolute joints {missing}")
+        self.joint_links = tuple(by_joint[name] for name in JOINT_NAMES)
+        self.lower, self.upper = spec.limits()
+        self._origin_wxyz = np.array([link.wxyz for link in self.joint_links])  # (20, 4)
+        self._axes = np.array([link.axis for link in self.joint_links])  # (20, 3)
+
+    @property
+    def joint_nodes(self) -> tuple[str, ...]:
+        """Scene node names of the 20 joint frames, in :data:`JOINT_NAMES` order."""
+        return tuple(link.node for link in self.joint_links)
+
+    def joint_wxyz(self, q) -> np.ndarray:
+        """Orientations of the joint frames in their parents for postures q.
+
+        Args:
+            q: joint angles [rad], shape (20,) or (n, 20), in :data:`JOINT_NAMES` order.
+
+        Returns:
+            Unit quaternions (w, x, y, z) with w >= 0, shape (20, 4) or (n, 20, 4):
+            ``origin * (cos(q/2), sin(q/2) axis)``.
+        """
+        half = 0.5 * np.asarray(q, dtype=float)[..., None]
+        turn = np.concatenate([np.cos(half), np.sin(half) * self._axes], axis=-1)
+        out = quat_multiply(self._origin_wxyz, turn)
+        return out * np.where(out[..., :1] < 0.0, -1.0, 1.0)

@@ -1,0 +1,119 @@
+"""How the viewer looks inside the page's small iframe: theme, panel, background, grid, camera.
+
+The page (``frontend_static``) has its own controls, so viser's control panel is kept out of
+the way. viser 1.1.1 has no call that hides it, so per client:
+
+* ``configure_theme``: no logo, no share button, light mode, the page's accent colour;
+* one hidden GUI element: with any GUI of its own, viser shows that GUI instead of its
+  server controls (websocket URL, Save Canvas, ...; they stay behind the panel's settings
+  button), so the panel is just a one-line handle showing :data:`PANEL_LABEL`;
+* ``main_panel.minimize()``: on a view >= 576 px wide the floating panel is a title bar. On a
+  narrower view (the page's iframe) viser always shows a bottom sheet, here a 3.5 em strip
+  at the bottom right, which the camera framing leaves room for (:data:`BOTTOM_MARGIN`);
+* the client's own "software WebGL" notice is dismissed (:func:`dismiss_notification`);
+* the camera frames the hand (open to closed) for the client's own aspect ratio
+  (:func:`studio.viewer.framing.frame_hand`).
+
+The shared server scene gets a light background, softer environment light (the skin keeps
+its contrast), a small faint grid below the wrist and the initial camera (also viser's
+"Reset View"), framed for the page's ~380 x 260 px iframe.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from studio.viewer.framing import CameraPose, frame_hand, hand_corners
+from studio.viewer.hand_layout import HandLayout
+from studio.viewer.viser_access import dismiss_notification
+
+PAGE_ASPECT = 380.0 / 260.0
+"""Width / height of the page's iframe: the initial camera and "Reset View" frame for it."""
+BOTTOM_MARGIN = 0.18
+"""Fraction of the view height kept free at the bottom (viser's strip on narrow views)."""
+THEME = {
+    "dark_mode": False,
+    "show_logo": False,
+    "show_share_button": False,
+    "control_width": "small",
+    "brand_color": (31, 79, 191),
+}
+"""``configure_theme`` arguments (``brand_color`` is the page's ``--accent``)."""
+PANEL_LABEL = "3D hand · drag to turn"
+"""The one line viser's panel shows (its connection icon stays in front of it)."""
+BACKGROUND_TOP, BACKGROUND_BOTTOM = (247, 249, 251), (222, 227, 234)
+"""Background gradient, top and bottom row (RGB); near the page's ``--bg`` #f4f6f8."""
+GRID = {
+    "width": 0.32,
+    "height": 0.32,
+    "cell_size": 0.02,
+    "section_size": 0.08,
+    "cell_color": (214, 219, 226),
+    "section_color": (190, 197, 207),
+    "shadow_opacity": 0.18,
+}
+"""The floor grid: 32 cm square, faint lines, catching the hand's shadow."""
+FLOOR_Z = -0.06
+"""Height of the floor grid [m] (below the wrist and every placed object)."""
+ENVIRONMENT_INTENSITY = 0.55
+"""Strength of viser's default ("city") environment light; at 1 it washes the skin out."""
+MIN_CAMERA_PIXELS = 1
+"""Camera reports of at most this many pixels a side carry no usable aspect ratio."""
+ORBIT_DISTANCE = (0.05, 2.0)
+"""Closest and farthest camera-to-target distance a user can zoom to [m]."""
+
+
+def background_image(rows: int = 64) -> np.ndarray:
+    """A vertical gradient (rows, 2, 3) uint8 from :data:`BACKGROUND_TOP` to ``_BOTTOM``."""
+    top, bottom = np.array(BACKGROUND_TOP, float), np.array(BACKGROUND_BOTTOM, float)
+    column = top + (bottom - top) * np.linspace(0.0, 1.0, rows)[:, None]
+    return np.repeat(np.round(column).astype(np.uint8)[:, None, :], 2, axis=1)
+
+
+def page_camera(layout: HandLayout, aspect: float) -> CameraPose:
+    """The framed camera for a view of ``aspect``, leaving :data:`BOTTOM_MARGIN` free."""
+    return frame_hand(layout, aspect, bottom_margin=BOTTOM_MARGIN)
+
+
+def configure_scene(server: Any, layout: HandLayout) -> CameraPose:
+    """Background, floor grid and initial camera of the shared scene; the camera pose."""
+    server.scene.set_up_direction("+z")
+    server.scene.set_background_image(background_image(), format="png")
+    server.scene.configure_environment_map("city", environment_intensity=ENVIRONMENT_INTENSITY)
+    corners = hand_corners(layout)
+    centre = 0.5 * (corners.min(axis=0) + corners.max(axis=0))
+    server.scene.add_grid("/floor", position=(centre[0], centre[1], FLOOR_Z), **GRID)
+    pose = page_camera(layout, PAGE_ASPECT)
+    camera = server.initial_camera
+    camera.position, camera.look_at, camera.up = pose.position, pose.look_at, pose.up
+    camera.fov, camera.near, camera.far = pose.fov, 0.005, 20.0
+    return pose
+
+
+def client_aspect(client: Any) -> float:
+    """Width / height of a client's canvas, :data:`PAGE_ASPECT` when it reported none."""
+    camera = client.camera
+    width, height = int(camera.image_width), int(camera.image_height)
+    if min(width, height) <= MIN_CAMERA_PIXELS:
+        return PAGE_ASPECT
+    return width / height
+
+
+def configure_client(client: Any, layout: HandLayout) -> CameraPose:
+    """Theme, panel and camera of one viser client (call when it connects); its camera."""
+    gui = client.gui
+    gui.configure_theme(**THEME)
+    gui.add_html("", visible=False)  # some GUI of our own: viser then hides its server controls
+    gui.set_panel_label(PANEL_LABEL)
+    gui.main_panel.minimize()
+    dismiss_notification(client, "webgl-software-rendering")
+    pose = page_camera(layout, client_aspect(client))
+    camera = client.camera
+    camera.fov = pose.fov
+    camera.up_direction = pose.up
+    camera.position = pose.position
+    camera.look_at = pose.look_at
+    camera.min_orbit_distance, camera.max_orbit_distance = ORBIT_DISTANCE
+    return pose

@@ -1,0 +1,69 @@
+"""The one place that touches viser internals: a client's websocket request path, and
+dismissing a notification the viser client raised itself (:func:`dismiss_notification`).
+
+viser's public API does not say which URL a client connected on. Its websocket server
+keeps each live ``websockets`` ServerConnection in
+``ViserServer._websock_server._live_connections[client_id]`` (viser 1.1.1), whose
+``request.path`` is the path the client asked for (``/studio/<session>?...``). If a viser
+release moves it, :func:`connection_path` raises :class:`ViewerError` saying so
+(``tests/test_viewer.py`` checks it against a real connection).
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Any
+
+from studio.viewer.errors import ViewerError
+
+
+def connection_path(server: Any, client_id: int) -> str | None:
+    """The websocket request path (with query) of a connected viser client.
+
+    Args:
+        server: the ``viser.ViserServer``.
+        client_id: ``ClientHandle.client_id``.
+
+    Returns:
+        The path, e.g. ``"/studio/abc"``; None when that client is already gone.
+
+    Raises:
+        ViewerError: this viser version keeps its connections elsewhere.
+    """
+    try:
+        connections = server._websock_server._live_connections
+    except AttributeError as exc:
+        raise ViewerError(
+            "cannot read viser client paths: ViserServer._websock_server._live_connections "
+            "is gone in this viser version; update studio/viewer/viser_access.py"
+        ) from exc
+    connection = connections.get(client_id)
+    if connection is None:
+        return None
+    path = getattr(getattr(connection, "request", None), "path", None)
+    if not isinstance(path, str):
+        raise ViewerError(
+            "cannot read viser client paths: a live connection has no request.path "
+            f"(got {type(connection).__name__}); update studio/viewer/viser_access.py"
+        )
+    return path
+
+
+def dismiss_notification(client: Any, notification_id: str) -> bool:
+    """Close a notification the viser client raised on its own (by its Mantine id, e.g.
+    ``"webgl-software-rendering"``, viser 1.1.1's ``BrowserWarning``), for one client.
+
+    viser's public API only removes notifications the server made, so this queues its
+    ``RemoveNotificationMessage`` on the client's private ``_websock_connection``. Unlike
+    :func:`connection_path` it is cosmetic: on a viser without them it logs and returns
+    False instead of raising.
+    """
+    try:
+        from viser import _messages
+
+        message = _messages.RemoveNotificationMessage(notification_id)
+        client._websock_connection.queue_message(message)
+    except (AttributeError, ImportError, TypeError) as exc:
+        logging.getLogger("studio.viewer").info("cannot dismiss %r: %s", notification_id, exc)
+        return False
+    return True

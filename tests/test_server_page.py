@@ -1,0 +1,185 @@
+"""Server side of the web page: static files, BokehJS, /api/config, the fit additions the
+page uses (joints on the grid, include_originals, /api/fit/all) and saved studio sessions."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+
+from studio.hand.kinematics import HandKinematics
+from studio.primitives import GraspLibrary
+from studio.server import create_app
+
+REPO = Path(__file__).resolve().parents[1]
+DEMO = REPO / "sessions" / "demo"
+GRASPS = ("cylinder", "big_ball", "small_plane")
+
+
+@pytest.fixture()
+def folders(tmp_path) -> tuple[Path, Path]:
+    data = tmp_path / "data"
+    data.mkdir()
+    for grasp in GRASPS:
+        for path in sorted(DEMO.glob(f"{grasp}__op1__0[0-2].mcap")):
+            shutil.copy(path, data / path.name)
+    return data, tmp_path / "saved"
+
+
+@pytest.fixture()
+def client(folders) -> TestClient:
+    data, saved = folders
+    return TestClient(create_app(data, sessions_dir=saved))
+
+
+def test_page_and_vendor_files(client):
+    page = client.get("/")
+    assert page.status_code == 200 and page.text.lower().startswith("<!doctype html")
+    for name in ("bokeh.min.js", "bokeh-api.min.js"):
+        r = client.get(f"/vendor/{name}")
+        assert r.status_code == 200 and r.headers["content-type"].startswith("text/javascript")
+        assert len(r.content) > 50_000
+    bad = client.get("/vendor/../../etc/passwd")
+    assert bad.status_code == 404
+    unknown = client.get("/vendor/evil.js")
+    assert unknown.status_code == 404 and "bokeh.min.js" in unknown.json()["error"]
+
+
+def test_config_offers_the_controls(client):
+    cfg = client.get("/api/config").json()
+    assert cfg["defaults"]["c"] == 10 and cfg["methods"] == ["fce", "gk", "fcm"]
+    assert "cyberglove18" in cfg["sensor_maps"] and cfg["norms"] == ["l1", "fro"]
+    assert cfg["merge_presets"]["none"] == ""
+    assert cfg["viewer"] == {"enabled": False}
+
+
+def test_fit_sends_joints_and_can_skip_originals(client):
+    full = client.post("/api/fit", json={"label": "cylinder", "c": 4, "grid": 50}).json()
+    plot = full["plot"]
+    assert np.asarray(plot["originals"]).shape == (3, 5, 33, 3)
+    assert np.asarray(plot["joints"]).shape == (50, 20)
+    assert np.asarray(plot["time_centers"]).shape == (5, 4)
+    assert 0.5 < plot["duration_s"] < 10.0
+    # the joints are the model's: their fingertips are (close to) the fingertip model's
+    tips = HandKinematics().fingertips(np.asarray(plot["joints"]))
+    err = np.abs(tips - np.asarray(plot["model"])).max()
+    assert err < 0.02, f"joint model and fingertip model disagree by {err * 1000:.1f} mm"
+    slim = client.post(
+        "/api/fit", json={"label": "cylinder", "c": 4, "grid": 50, "include_originals": False}
+    ).json()
+    assert slim["plot"]["originals"] is None
+    assert slim["plot"]["model"] == plot["model"]
+
+
+def test_fit_all_fills_the_library(client):
+    r = client.post("/api/fit/all", json={"c": 5, "m": 2.2}, headers={"studio-session": "a"})
+    assert r.status_code == 200, r.text
+    body = r.json()
+    assert body["fitted"] == 3 and body["library"] == sorted(GRASPS)
+    models = client.get("/api/models", headers={"studio-session": "a"}).json()
+    assert models["params"]["model"]["n_clusters"] == 5
+    assert client.get("/api/models", headers={"studio-session": "b"}).json()["grasps"] == []
+    bad = client.post("/api/fit/all", json={"c": 40, "n_steps": 20})
+    assert bad.status_code == 422 and "n_steps" in bad.json()["error"]
+    assert client.post("/api/fit/all", json={"label": "x"}).status_code == 422
+
+
+def test_save_list_and_load_a_session(client, folders):
+    _, saved_dir = folders
+    h_a, h_b = {"studio-session": "a"}, {"studio-session": "b"}
+    client.post("/api/fit/all", json={"c": 6}, headers=h_a)
+    params = {"c": 6, "m": 2.0, "grasp": "cylinder"}
+    r = client.post("/api/sessions", json={"name": "trial-1", "parameters": params}, headers=h_a)
+    assert r.status_code == 200, r.text
+    path = saved_dir / "trial-1.studio.json"
+    doc = json.loads(path.read_text())
+    assert doc["format"] == "grasp-studio.session" and doc["parameters"] == params
+    assert doc["dataset"] == str(folders[0].resolve())  # outside the sessions folder: absolute
+    assert GraspLibrary.from_dict(doc["library"]).labels == sorted(GRASPS)
+
+    listed = client.get("/api/sessions").json()["sessions"]
+    assert [s["name"] for s in listed] == ["trial-1"] and listed[0]["recordings"] == 9
+
+    # the name is taken: nothing is overwritten unless asked
+    before = path.read_bytes()
+    again = client.post("/api/sessions", json={"name": "trial-1"}, headers=h_b)
+    assert again.status_code == 409 and "exists" in again.json()["error"]
+    assert path.read_bytes() == before
+
+    loaded = client.post("/api/sessions/trial-1/load", headers=h_b)
+    assert loaded.status_code == 200 and loaded.json()["parameters"] == params
+    assert loaded.json()["missing_recordings"] == []
+    models = client.get("/api/models", headers=h_b).json()
+    assert [g["label"] for g in models["grasps"]] == sorted(GRASPS)
+    assert models["params"]["model"]["n_clusters"] == 6
+
+
+@pytest.mark.parametrize("name", ["../evil", "", "a/b", ".hidden", "x" * 65])
+def test_session_names_are_checked(client, name):
+    r = client.post("/api/sessions", json={"name": name})
+    assert r.status_code in (400, 422), r.text
+    assert "name" in r.json()["error"]
+
+
+def test_a_dataset_inside_the_sessions_folder_is_saved_relative(tmp_path):
+    data = tmp_path / "sessions" / "mine"
+    data.mkdir(parents=True)
+    shutil.copy(next(DEMO.glob("cylinder__op1__00.mcap")), data)
+    client = TestClient(create_app(data))  # sessions folder: the dataset's parent
+    assert client.post("/api/sessions", json={"name": "rel"}).status_code == 200
+    doc = json.loads((tmp_path / "sessions" / "rel.studio.json").read_text())
+    assert doc["dataset"] == "mine"
+    moved = tmp_path / "elsewhere"
+    (tmp_path / "sessions").rename(moved)  # the whole folder moves: the session still loads
+    client = TestClient(create_app(moved / "mine"))
+    assert client.post("/api/sessions/rel/load").status_code == 200
+
+
+def test_loading_a_bad_or_foreign_session_is_refused(client, folders, tmp_path):
+    _, saved_dir = folders
+    saved_dir.mkdir(exist_ok=True)
+    (saved_dir / "broken.studio.json").write_text("{not json")
+    listing = client.get("/api/sessions").json()
+    assert "broken.studio.json" in listing["unreadable"]
+    r = client.post("/api/sessions/broken/load")
+    assert r.status_code == 400 and "not valid JSON" in r.json()["error"]
+
+    client.post("/api/sessions", json={"name": "mine"})
+    doc = json.loads((saved_dir / "mine.studio.json").read_text())
+    doc["dataset"] = str(tmp_path / "another")
+    (saved_dir / "foreign.studio.json").write_text(json.dumps(doc))
+    r = client.post("/api/sessions/foreign/load")
+    assert r.status_code == 409 and "studio serve --session" in r.json()["error"]
+    assert client.post("/api/sessions/nothing/load").status_code == 404
+
+
+def test_serve_starts_on_a_saved_session(client, folders, monkeypatch, capsys):
+    import uvicorn
+
+    from studio.cli.main import main
+
+    client.post("/api/fit/all", json={"c": 5}, headers={"studio-session": "a"})
+    client.post("/api/sessions", json={"name": "resume"}, headers={"studio-session": "a"})
+    served = {}
+
+    def fake_run(app, **kwargs):  # the server would block here
+        served["app"] = app
+        served["kwargs"] = kwargs
+
+    monkeypatch.setattr(uvicorn, "run", fake_run)
+    _, saved_dir = folders
+    code = main(["serve", "--session", str(saved_dir / "resume.studio.json"), "--no-viewer"])
+    assert code == 0
+    state = served["app"].state.studio
+    assert state.store.folder.resolve() == folders[0].resolve()
+    assert state.sessions_dir == saved_dir
+    assert state.sessions.get("any-new-tab").labels == sorted(GRASPS)
+    assert "session 'resume'" in capsys.readouterr().out
+
+    missing = main(["serve", "--session", str(saved_dir / "nope.studio.json"), "--no-viewer"])
+    assert missing != 0
+    assert "no such session file" in capsys.readouterr().err
