@@ -25,7 +25,14 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from live_server import REPO, browser_missing_reason, chromium, copy_dataset, studio_server  # noqa: E402
+from live_server import (
+    MOVE_SLIDER,
+    REPO,
+    browser_missing_reason,
+    chromium,
+    copy_dataset,
+    studio_server,
+)  # noqa: E402
 
 
 def percentile(values, q) -> float:
@@ -42,7 +49,7 @@ def slider_latency(page, moves: int) -> list[float]:
         before = page.evaluate("window.studio.redraws")
         page.eval_on_selector(
             "#c",
-            "(el, v) => { el.value = String(v); el.dispatchEvent(new Event('input', {bubbles: true})); }",
+            MOVE_SLIDER,
             c,
         )
         page.wait_for_function(
@@ -69,12 +76,6 @@ COUNT_RAF = """() => new Promise(resolve => {
 
 
 def playback(page, url: str, seconds: float) -> dict:
-    session = page.evaluate("window.studio.session")
-    page.wait_for_function(
-        "fetch('/api/viewer', {headers: {'studio-session': window.studio.session}})"
-        ".then(r => r.json()).then(j => j.clients >= 1)",
-        timeout=30_000,
-    )
     received = {"n": 0}
 
     def on_ws(ws):
@@ -82,7 +83,7 @@ def playback(page, url: str, seconds: float) -> dict:
             ws.on("framereceived", lambda _payload: received.__setitem__("n", received["n"] + 1))
 
     page.on("websocket", on_ws)
-    page.reload()
+    page.reload()  # the viser iframe's socket opens again, now with the counter attached
     page.wait_for_function("window.studio && window.studio.ready === true", timeout=30_000)
     session = page.evaluate("window.studio.session")
     page.wait_for_function(
@@ -97,17 +98,20 @@ def playback(page, url: str, seconds: float) -> dict:
     recv0 = received["n"]
     page.locator("#play-forward").click()
     t0 = time.perf_counter()
-    drifts, lags = [], []
+    lags = []
     viser_fps = None
     while time.perf_counter() - t0 < seconds:
         player = page.evaluate("window.studio.player")
         state = viewer_state(url, session)
-        lags.append(abs(player["x"] - state["t"]))
+        if state["t"] is not None:
+            lags.append(abs(player["x"] - state["t"]))
         if not player["playing"]:
             page.locator("#play-forward").click()
         page.wait_for_timeout(200)
     elapsed = time.perf_counter() - t0
-    viser_frame = next((f for f in page.frames if "/studio/" in (f.url or "") or f.name == "viewer"), None)
+    viser_frame = next(
+        (f for f in page.frames if "/studio/" in (f.url or "") or f.name == "viewer"), None
+    )
     if viser_frame is None:
         viser_frame = next((f for f in page.frames if f != page.main_frame), None)
     if viser_frame is not None:
@@ -127,14 +131,16 @@ def playback(page, url: str, seconds: float) -> dict:
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--moves", type=int, default=60, help="slider moves to time (default 60)")
     ap.add_argument("--play-seconds", type=float, default=5.0, help="playback to measure [s]")
     args = ap.parse_args()
     reason = browser_missing_reason()
     if reason:
-        print(f"cannot run: {reason}")
-        return 2
+        print(f"bench_page skipped: {reason}")
+        return 0
     with tempfile.TemporaryDirectory() as tmp:
         data = copy_dataset(REPO / "sessions" / "demo", Path(tmp) / "demo")
         with studio_server(data, sessions_dir=Path(tmp)) as live, chromium() as browser:

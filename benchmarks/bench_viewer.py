@@ -49,6 +49,16 @@ def pct(values, q: float) -> float:
     return float(np.percentile(np.asarray(values, dtype=float), q)) if len(values) else math.nan
 
 
+def spread(values, digits: int = 0) -> str:
+    """``median M, p95 P, max X`` of ``values`` (``no samples`` when empty)."""
+    if not len(values):
+        return "no samples"
+    v = np.asarray(values, dtype=float)
+    return (
+        f"median {np.median(v):.{digits}f}, p95 {pct(v, 95):.{digits}f}, max {v.max():.{digits}f}"
+    )
+
+
 class ViserReader(threading.Thread):
     """Reads a probe's frames; records (arrival time, sequence number) of tagged postures."""
 
@@ -202,8 +212,8 @@ def bench_stream(seconds: float, rate: float) -> None:
         f"superseded before applying: {received - applied}"
     )
     print(
-        f"applied behind newest sent [postures]: median {np.median(lags):.0f}, "
-        f"p95 {pct(lags, 95):.0f}, max {max(lags)}  ({len(lags)} samples of /api/viewer/state)"
+        f"applied behind newest sent [postures]: {spread(lags)}  "
+        f"({len(lags)} samples of /api/viewer/state)"
     )
     seen = {}
     for arrival, seq in reader.seen:
@@ -218,14 +228,8 @@ def bench_stream(seconds: float, rate: float) -> None:
         f"reached the viser client: {len(seen)} postures ({len(seen) / elapsed:.1f} per s) "
         f"in {reader.frames} websocket frames"
     )
-    print(
-        f"send -> viser client latency [ms]: median {np.median(latency):.1f}, "
-        f"p95 {pct(latency, 95):.1f}, max {max(latency):.1f}"
-    )
-    print(
-        f"viser client behind newest sent [postures]: median {np.median(behind):.0f}, "
-        f"p95 {pct(behind, 95):.0f}, max {max(behind)}"
-    )
+    print(f"send -> viser client latency [ms]: {spread(latency, 1)}")
+    print(f"viser client behind newest sent [postures]: {spread(behind)}")
 
 
 def main() -> None:

@@ -1,7 +1,7 @@
 // Grasp Studio's page: start-up, the selection and slider controls, live refits (coalesced,
 // latest wins), the summary, the library, and the window.studio hooks of docs/web_contract.md.
 
-import { api, ApiError, esc, fillSelect, session, setStatus, showError, withBusy } from "./api.js";
+import { api, esc, fillSelect, session, setStatus, showError, withBusy } from "./api.js";
 import { afterPaint, BORDER, PlotGrid, ReplayTimeline } from "./plots.js";
 import { makeSource, Player, ViewerSocket } from "./player.js";
 import { initClassify, initReplay, initSessions, initUpload } from "./panels.js";
@@ -16,6 +16,8 @@ const studio = {
   lastRedraw: null,
   player: { x: 1, t: 0, playing: false, direction: 1, speed: 1, mode: "model", frames: 0 },
   classify: null,
+  // the session's grasp library as the page last learned it (a fit, fit all, a loaded session)
+  library: { labels: [], params: null },
 };
 window.studio = studio;
 
@@ -25,7 +27,7 @@ const ctx = {
   config: null,
   recordings: new Map(), // id -> RecordingInfo
   labels: [],
-  library: { labels: [], params: null },
+  library: studio.library,
   grid: null,
   player: null,
   timeline: null,
@@ -72,6 +74,7 @@ function paramsText(p) {
 let libraryShown = "";
 ctx.setLibrary = (labels, params, warning = "") => {
   ctx.library = { labels: [...labels], params: params || ctx.library.params };
+  studio.library = ctx.library;
   const key = JSON.stringify([labels, ctx.library.params, warning]);
   if (key === libraryShown) return; // a refit that changed nothing here: no DOM work
   libraryShown = key;
@@ -128,13 +131,14 @@ ctx.refreshRecordings = async () => {
   ctx.recordings = new Map(data.recordings.map((r) => [r.id, r]));
   ctx.labels = data.labels;
   fillSelection();
+  dropStaleRecordings();
   for (const fn of ctx.listeners.recordings) fn(ctx);
   const bad = Object.keys(data.load_errors || {});
   return { count: data.recordings.length, skipped: bad };
 };
 
 // ------------------------------------------------------------------ fitting (coalesced)
-const fit = { inFlight: false, pending: null, drawnKey: null, sendFlag: true };
+const fit = { inFlight: false, pending: null, drawnKey: null };
 
 function selectionKey() {
   const { grasp, recording } = ctx.selection();
@@ -167,7 +171,7 @@ function fitBody(includeOriginals) {
   const { grasp, recording } = ctx.selection();
   const body = { ...ctx.params(), grid: 200 };
   if (recording) body.recording_ids = [recording]; else body.label = grasp;
-  if (fit.sendFlag) body.include_originals = includeOriginals;
+  body.include_originals = includeOriginals;
   return body;
 }
 
@@ -183,13 +187,6 @@ async function runFit(job) {
   try {
     resp = await api("/api/fit", { json: body });
   } catch (exc) {
-    if (exc instanceof ApiError && exc.status === 422 && fit.sendFlag
-        && JSON.stringify(exc.body || "").includes("include_originals")) {
-      fit.sendFlag = false; // an older server: always gets the originals
-      fit.inFlight = false;
-      runFit(job);
-      return;
-    }
     showError(exc, "fit");
   }
   const tRecv = performance.now();
@@ -216,7 +213,8 @@ async function runFit(job) {
   const done = performance.now();
   ctx.grid.markCentres(counts);
   if ($("fit-busy").hidden === fit.inFlight) $("fit-busy").hidden = !fit.inFlight;
-  scheduleHandUpdate(resp, job.trigger === "load");
+  // at once on the first fit, on a loaded session and on a new selection (new originals)
+  scheduleHandUpdate(resp, !studio.ready || job.trigger === "load" || Boolean(plot.originals));
   showSummary(resp, body, tRecv - tSend);
   ctx.setLibrary(resp.library, { c: body.c, m: body.m, m_proj: body.m_proj, method: body.method },
     resp.library_reset ? `parameters changed: the library was restarted with ${resp.label} only`
@@ -249,8 +247,9 @@ const hand = { timer: 0, resp: null };
 
 /**
  * The plots redraw on every refit; the 3D hand takes the new model when the sliders rest
- * (at once while it plays, or on the first fit). Its software-rendered WebGL frame would
- * otherwise compete with the plots for the CPU on every step of a slider drag.
+ * (at once while it plays, on the first fit, and on a fit of a new selection or session).
+ * Its software-rendered WebGL frame would otherwise compete with the plots for the CPU on
+ * every step of a slider drag.
  */
 function scheduleHandUpdate(resp, now) {
   hand.resp = resp;
@@ -346,18 +345,53 @@ function setIfOffered(select, value) {
   if ([...select.options].some((o) => o.value === v)) select.value = v;
 }
 
-function setSlider(id, value) {
-  const el = $(id);
-  if (value === undefined || value === null || !Number.isFinite(Number(value))) return;
-  const v = Math.min(Math.max(Number(value), Number(el.min)), Number(el.max));
-  el.value = String(v);
+/** The server's accepted range of a slider's parameter (/api/config `limits`), or null. */
+function limitsOf(id) {
+  const lim = ctx.config && ctx.config.limits ? ctx.config.limits[id] : null;
+  return Array.isArray(lim) && lim.length === 2 ? [Number(lim[0]), Number(lim[1])] : null;
 }
 
-/** Restore the page from saved parameters (a loaded session) and refit. */
+/**
+ * Set a slider to a value. A value outside the slider's range widens the range to include
+ * it (the server's limits still apply); a value outside the server's limits is clamped to
+ * them. Returns a note for the user about what was done ("" when the value fitted).
+ */
+function setSlider(id, value) {
+  const el = $(id);
+  if (value === undefined || value === null || !Number.isFinite(Number(value))) return "";
+  let v = id === "c" ? Math.round(Number(value)) : Number(value);
+  let note = "";
+  const lim = limitsOf(id);
+  // m and m_proj must be strictly above their lower bound (1): a value at or below it
+  // becomes one slider step above it
+  const open = id !== "c";
+  if (lim && (v < lim[0] || (open && v === lim[0]) || v > lim[1])) {
+    const clamped = v > lim[1] ? lim[1] : open ? lim[0] + 0.05 : lim[0];
+    const range = id === "c" ? `${lim[0]}..${lim[1]}` : `(${lim[0]}, ${lim[1]}]`;
+    note = `${id}=${v} is outside the server's limits ${range}: using ${clamped}`;
+    v = clamped;
+  }
+  const base = Number(el.min); // the slider's step grid: base + k * step
+  if (v < Number(el.min) || v > Number(el.max)) {
+    el.min = String(Math.min(v, Number(el.min)));
+    el.max = String(Math.max(v, Number(el.max)));
+    note = note || `${id}=${v} is beyond the slider's usual range: widened it to ${el.min}..${el.max}`;
+  }
+  // a range input snaps its value to min + k * step: a value off the grid needs a free step
+  // (a widened min off the grid too, or every later value would snap to the new grid)
+  const step = Number(el.step);
+  const k = (v - base) / step;
+  if (step > 0 && Math.abs(k - Math.round(k)) > 1e-6) el.step = "any";
+  el.value = String(v);
+  return note;
+}
+
+/**
+ * Restore the page from saved parameters (a loaded session) and refit.
+ * Returns notes about slider values that needed a wider range or were clamped.
+ */
 ctx.restore = (p, libraryLabels) => {
-  setSlider("c", p.c);
-  setSlider("m", p.m);
-  setSlider("m_proj", p.m_proj);
+  const notes = ["c", "m", "m_proj"].map((id) => setSlider(id, p[id])).filter(Boolean);
   setIfOffered($("method"), p.method);
   showSliderValues();
   setIfOffered($("grasp"), p.grasp);
@@ -378,10 +412,43 @@ ctx.restore = (p, libraryLabels) => {
   if (p.mode) ctx.player.setMode(["model", "recording", "replay"].includes(p.mode) ? p.mode : "model");
   ctx.invalidateOriginals();
   ctx.requestFit("load");
+  return notes;
 };
 
 // ------------------------------------------------------------------ the recording player source
+/** The recordings fetched for the player, least recently used first (at most RECORDING_CACHE). */
+const RECORDING_CACHE = 8;
 const recordingCache = new Map();
+
+function cachedRecording(id) {
+  const rec = recordingCache.get(id);
+  if (rec) { recordingCache.delete(id); recordingCache.set(id, rec); } // now the most recent
+  return rec;
+}
+
+function cacheRecording(id, rec) {
+  recordingCache.delete(id);
+  recordingCache.set(id, rec);
+  while (recordingCache.size > RECORDING_CACHE) recordingCache.delete(recordingCache.keys().next().value);
+}
+
+/**
+ * After the recordings list was reloaded: forget the fetched recordings that are gone or
+ * changed (a delete and re-upload under the same id changes their sample count or duration),
+ * and reload the player's recording if it was one of them.
+ */
+function dropStaleRecordings() {
+  const stale = (id, rec) => {
+    const info = ctx.recordings.get(id);
+    return !info || info.samples !== rec.samples || Math.abs(info.duration - rec.duration) > 1e-9;
+  };
+  for (const [id, rec] of [...recordingCache]) if (stale(id, rec)) recordingCache.delete(id);
+  const cur = ctx.player && ctx.player.sources.recording;
+  if (cur && cur.id && (!ctx.recordings.has(cur.id) || stale(cur.id, cur.info))) {
+    ctx.player.setSource("recording", null, "the recording changed: reloading");
+    if (ctx.player.state.mode === "recording") loadRecordingSource();
+  }
+}
 
 async function loadRecordingSource() {
   const { id, chosen } = ctx.focusRecording();
@@ -390,16 +457,22 @@ async function loadRecordingSource() {
   if (cur && cur.id === id) return;
   ctx.player.setSource("recording", null, `loading ${id}…`);
   try {
-    let rec = recordingCache.get(id);
+    let rec = cachedRecording(id);
     if (!rec) {
       rec = await api(`/api/recordings/${encodeURIComponent(id)}`);
-      recordingCache.set(id, rec);
+      cacheRecording(id, rec);
     }
     if (ctx.focusRecording().id !== id) return; // the selection moved on meanwhile
     const n = ctx.nSteps;
-    const t = rec.t;
+    const t = rec.t || [];
     const t0 = t[0];
-    const span = (t[t.length - 1] - t0) || 1;
+    const span = t.length >= 2 ? t[t.length - 1] - t0 : 0;
+    if (!(span > 0)) {
+      const why = t.length < 2 ? `${t.length} sample${t.length === 1 ? "" : "s"}` : "no time span";
+      ctx.player.setSource("recording", null, `${id} has ${why}: nothing to play`);
+      setStatus(`Cannot play recording ${id}: it has ${why}`, "error");
+      return;
+    }
     const xs = new Float64Array(t.length);
     for (let i = 0; i < t.length; i++) xs[i] = 1 + ((t[i] - t0) / span) * (n - 1);
     const src = makeSource({
@@ -408,6 +481,7 @@ async function loadRecordingSource() {
       tOf: (x) => ((x - 1) / (n - 1)) * span,
     });
     src.id = id;
+    src.info = { samples: rec.samples, duration: rec.duration };
     ctx.player.setSource("recording", src);
   } catch (exc) {
     ctx.player.setSource("recording", null, "could not load the recording");
@@ -511,20 +585,21 @@ function initControls() {
   $("fit-all").addEventListener("click", fitAll);
 }
 
+/** The sliders' usual ranges (for a usable drag); a restored value may widen them. */
+const SLIDER_RANGE = { c: [2, 20], m: [1.1, 4], m_proj: [1.1, 4] };
+
 function applyConfig(cfg) {
   const d = cfg.defaults || {};
-  const lim = cfg.limits || {};
-  const c = $("c");
-  if (lim.c) { c.min = String(Math.max(2, lim.c[0])); c.max = String(Math.min(20, lim.c[1])); }
-  for (const id of ["m", "m_proj"]) {
-    if (lim[id]) {
-      $(id).min = String(Math.max(1.1, lim[id][0]));
-      $(id).max = String(Math.min(4, lim[id][1]));
-    }
+  for (const [id, [lo, hi]] of Object.entries(SLIDER_RANGE)) {
+    const lim = limitsOf(id) || [lo, hi];
+    const a = Math.max(lo, lim[0]);
+    const b = Math.min(hi, lim[1]);
+    const [min, max] = a < b ? [a, b] : lim; // the usual range within the server's limits
+    $(id).min = String(min);
+    $(id).max = String(max);
   }
-  setSlider("c", d.c ?? 10);
-  setSlider("m", d.m ?? 2);
-  setSlider("m_proj", d.m_proj ?? 2);
+  const notes = [setSlider("c", d.c ?? 10), setSlider("m", d.m ?? 2), setSlider("m_proj", d.m_proj ?? 2)];
+  if (notes.some(Boolean)) console.warn(`/api/config defaults: ${notes.filter(Boolean).join("; ")}`);
   if (cfg.methods && cfg.methods.length) {
     const names = { fce: "fce (fuzzy c-elliptotypes)", gk: "gk (Gustafson-Kessel)", fcm: "fcm (fuzzy c-means)" };
     fillSelect($("method"), cfg.methods.map((m) => [m, names[m] || m]), false);
@@ -555,7 +630,6 @@ async function main() {
     },
   });
   ctx.player.onModeChange = (mode) => { if (mode === "recording") loadRecordingSource(); };
-  ctx.player._buttons();
   initControls();
 
   let cfg;
@@ -574,7 +648,10 @@ async function main() {
   }
   ctx.config = cfg;
   applyConfig(cfg);
-  const panels = [initClassify(ctx), initReplay(ctx), initUpload(ctx), initSessions(ctx)];
+  initClassify(ctx);
+  initReplay(ctx);
+  initUpload(ctx);
+  initSessions(ctx);
   if (models && models.grasps) {
     const mp = models.params && models.params.model ? models.params.model : {};
     ctx.setLibrary(models.grasps.map((g) => g.label), mp.n_clusters
@@ -583,7 +660,6 @@ async function main() {
     ctx.setLibrary([], null);
   }
   initViewer();
-  void panels;
   if (!ctx.labels.length) {
     setStatus("The dataset has no recordings: upload some in the Upload tab", "info");
     return;

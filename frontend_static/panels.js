@@ -162,7 +162,12 @@ export function initReplay(ctx) {
     const speed = Number($("replay-speed").value);
     setStatus(`Replaying ${grasp} (${reverse ? "open" : "close"}, ${speed}×)…`, "busy");
     const rep = await api("/api/replay", { json: { grasp, speed, reverse } });
-    showReplay(ctx, rep);
+    const problem = showReplay(ctx, rep);
+    if (problem) {
+      note.textContent = `${rep.grasp}: ${problem}`;
+      setStatus(`Cannot play the replay of ${rep.grasp}: ${problem}`, "error");
+      return;
+    }
     const touched = (rep.touched || []).length;
     setStatus(`Replayed ${rep.grasp}: ${touched} finger${touched === 1 ? "" : "s"} touched`
       + ` ${rep.object ? `the ${rep.object} object` : ""} · IK error ${Number(rep.ik_error_mm).toFixed(2)} mm`, "ok");
@@ -172,6 +177,7 @@ export function initReplay(ctx) {
   }));
   return {};
 
+  /** Show a replay and make it the player's; returns why it cannot be played, else "". */
   function showReplay(ctx, rep) {
     const contacts = rep.contact_time_s || {};
     table.innerHTML = "<thead><tr><th>Finger</th><th>Contact</th></tr></thead><tbody>"
@@ -182,9 +188,15 @@ export function initReplay(ctx) {
           + `<td class="mono">${has ? `${Number(tc).toFixed(3)} s` : "—"}</td></tr>`;
       }).join("") + "</tbody>";
     const n = ctx.nSteps;
-    const t = rep.t;
-    const T = (t[t.length - 1] - t[0]) || 1;
+    const t = rep.t || [];
     const m = t.length;
+    const T = m >= 2 ? t[m - 1] - t[0] : 0;
+    if (!(T > 0)) {
+      // nothing to play or plot: forget an older replay rather than show it as this one
+      ctx.player.setSource("replay", null, "the last replay had nothing to play");
+      ctx.player.setMarks([]);
+      return m < 2 ? `it has ${m} sample${m === 1 ? "" : "s"}` : "its samples span no time";
+    }
     const xs = new Float64Array(m);
     const rows = new Array(m);
     // abscissa = the model's normalised time (an opening replay runs from N down to 1)
@@ -211,6 +223,7 @@ export function initReplay(ctx) {
     const width = $("replay-plot").clientWidth || 380;
     ctx.timeline.show(rep, width).then(() => ctx.timeline.moveCursor(tOf(player.state.x)))
       .catch((exc) => showError(exc, "replay plot"));
+    return "";
   }
 }
 
@@ -296,14 +309,14 @@ export function initSessions(ctx) {
 
   async function refresh() {
     const data = await api("/api/sessions");
-    const items = Array.isArray(data) ? data : data.sessions || [];
+    const items = data.sessions;
     if (!items.length) {
       list.innerHTML = '<li class="muted">no saved sessions</li>';
       return items;
     }
     list.replaceChildren(...items.map((s) => {
       const li = document.createElement("li");
-      const nm = typeof s === "string" ? s : s.name;
+      const nm = s.name;
       li.dataset.name = nm;
       const grasps = s.grasps ? `${s.grasps.length} grasp${s.grasps.length === 1 ? "" : "s"}` : "";
       const when = s.saved_at ? String(s.saved_at).replace("T", " ").slice(0, 19) : "";
@@ -337,12 +350,12 @@ export function initSessions(ctx) {
     if (!nm) { setStatus("Give the name of a saved session to load (or pick one in the list)", "error"); return; }
     setStatus(`Loading session ${nm}…`, "busy");
     const res = await api(`/api/sessions/${encodeURIComponent(nm)}/load`, { method: "POST" });
-    const params = res.parameters || res.params || {};
-    const labels = res.grasps || res.library || [];
-    ctx.restore(params, labels);
+    const labels = res.grasps;
+    const notes = ctx.restore(res.parameters, labels);
     const missing = res.missing_recordings || [];
     setStatus(`Loaded session ${nm}: ${labels.length} grasp${labels.length === 1 ? "" : "s"}`
-      + (missing.length ? ` (${missing.length} recordings missing from the dataset)` : ""), "ok");
+      + (missing.length ? ` (${missing.length} recordings missing from the dataset)` : "")
+      + (notes.length ? ` · ${notes.join("; ")}` : ""), "ok");
   }));
 
   refresh().catch((exc) => showError(exc, "sessions"));

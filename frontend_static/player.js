@@ -136,6 +136,7 @@ export class Player {
     this.onModeChange = null;
     this._tick = this._tick.bind(this);
     this._wire();
+    this.showButtons();
   }
 
   _wire() {
@@ -271,14 +272,14 @@ export class Player {
     if (st.direction < 0 && st.x <= 1 + 1e-6) st.x = n;
     st.playing = true;
     this.last = performance.now();
-    this._buttons();
+    this.showButtons();
     this._schedule();
   }
 
   pause() {
     if (!this.state.playing) return;
     this.state.playing = false;
-    this._buttons();
+    this.showButtons();
     this.dirty = true;
     this._schedule();
   }
@@ -294,7 +295,8 @@ export class Player {
     this._schedule();
   }
 
-  _buttons() {
+  /** Mark the play / pause buttons of the current state ("on"). */
+  showButtons() {
     const { forward, backward, pause } = this.els;
     const st = this.state;
     forward.classList.toggle("on", st.playing && st.direction > 0);
@@ -316,8 +318,8 @@ export class Player {
       const dt = Math.min(Math.max((now - this.last) / 1000, 0), 0.1);
       this.last = now;
       st.x += dt * st.speed * st.direction * (n - 1) / this._duration();
-      if (st.direction > 0 && st.x >= n) { st.x = n; st.playing = false; this._buttons(); }
-      if (st.direction < 0 && st.x <= 1) { st.x = 1; st.playing = false; this._buttons(); }
+      if (st.direction > 0 && st.x >= n) { st.x = n; st.playing = false; this.showButtons(); }
+      if (st.direction < 0 && st.x <= 1) { st.x = 1; st.playing = false; this.showButtons(); }
       this.dirty = true;
     }
     if (this.dirty) this._render();

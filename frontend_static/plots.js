@@ -265,8 +265,11 @@ export class PlotGrid {
   }
 
   /**
-   * Resolves once BokehJS has painted the data assigned so far (its paints are throttled to
-   * one per 1/60 s, so a quick second refit may paint a frame later than the data came).
+   * Resolves once BokehJS has finished its own asynchronous work for the data assigned so
+   * far (each view's `ready`: the promises the view awaits). This is no paint guarantee:
+   * Bokeh's paints are throttled (one per 1/60 s); the paint guarantee comes from
+   * afterPaint() (two animation frames), which the page awaits as well before it counts a
+   * redraw as done.
    * @param {boolean} base  wait for the base figures too (new originals and ranges)
    */
   painted(base = false) {
@@ -376,7 +379,7 @@ export class ReplayTimeline {
     fig.scatter({ x: { field: "x" }, y: { field: "y" }, source: marks, marker: "diamond",
       size: 11, fill_color: { field: "color" }, line_color: "#222" });
     const wrap = document.createElement("div");
-    wrap.className = "plot timeline";
+    wrap.className = "timeline"; // not `.plot`: that class is the 15 subplots' (the tests count them)
     const plotHost = document.createElement("div");
     const cursor = document.createElement("div");
     cursor.className = "cursor";
@@ -400,8 +403,10 @@ export class ReplayTimeline {
     if (!Number.isFinite(lo)) { lo = 0; hi = 1; }
     const pad = Math.max(hi - lo, 1) * 0.1;
     const { x_range, y_range, lines, marks } = this.cell;
-    const end = t.length ? t[t.length - 1] : 1;
-    x_range.setv({ start: t.length ? t[0] : 0, end: end > (t[0] || 0) ? end : 1 });
+    // a replay of one sample (or none) spans no time: a 1 s range from its start, never inverted
+    const start = t.length ? t[0] : 0;
+    const end = t.length > 1 && t[t.length - 1] > start ? t[t.length - 1] : start + 1;
+    x_range.setv({ start, end });
     y_range.setv({ start: lo - pad, end: hi + pad });
     lines.data = { xs: curves.map(() => t), ys: curves, color: FINGER_COLORS.slice() };
     const mx = [];

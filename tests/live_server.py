@@ -33,6 +33,10 @@ CHROMIUM_ARGS = (
     "--disable-backgrounding-occluded-windows",
 )
 REPO = Path(__file__).resolve().parents[1]
+MOVE_SLIDER = (
+    "(el, v) => { el.value = String(v); el.dispatchEvent(new Event('input', {bubbles: true})); }"
+)
+"""Playwright ``eval_on_selector`` script: set a range input like a user (value + input event)."""
 ARTIFACTS = Path(os.environ.get("STUDIO_TEST_ARTIFACTS", REPO / "test-artifacts"))
 
 
@@ -66,7 +70,9 @@ class LiveServer:
         import uvicorn
 
         self.app = app
-        config = uvicorn.Config(app, host="127.0.0.1", port=0, log_level="warning", ws="websockets-sansio")
+        config = uvicorn.Config(
+            app, host="127.0.0.1", port=0, log_level="warning", ws="websockets-sansio"
+        )
         self.server = uvicorn.Server(config)
         self.thread = threading.Thread(target=self.server.run, daemon=True, name="live-server")
 

@@ -12,12 +12,18 @@ from __future__ import annotations
 import json
 import time
 import urllib.request
-from pathlib import Path
 
 import numpy as np
 import pytest
-
-from live_server import ARTIFACTS, REPO, chromium, copy_dataset, require_browser, studio_server
+from live_server import (
+    ARTIFACTS,
+    MOVE_SLIDER,
+    REPO,
+    chromium,
+    copy_dataset,
+    require_browser,
+    studio_server,
+)
 
 DEMO = REPO / "sessions" / "demo"
 N_GRASPS = 15
@@ -53,9 +59,31 @@ def page(browser, server):
 
 
 def viewer_state(server, session: str) -> dict:
-    req = urllib.request.Request(server.url + "/api/viewer/state", headers={"studio-session": session})
+    req = urllib.request.Request(
+        server.url + "/api/viewer/state", headers={"studio-session": session}
+    )
     with urllib.request.urlopen(req, timeout=5) as resp:
         return json.loads(resp.read())
+
+
+def poll_viewer(server, session: str, condition, timeout: float = 20.0) -> dict:
+    """The session's viewer state once ``condition(state)`` holds (AssertionError on timeout)."""
+    deadline = time.monotonic() + timeout
+    while True:
+        state = viewer_state(server, session)
+        if condition(state):
+            return state
+        if time.monotonic() > deadline:
+            raise AssertionError(f"viewer state never satisfied the condition: {state}")
+        time.sleep(0.05)
+
+
+def wait_viewer_client(pg) -> None:
+    pg.wait_for_function(
+        "fetch('/api/viewer', {headers: {'studio-session': window.studio.session}})"
+        ".then(r => r.json()).then(j => j.clients >= 1)",
+        timeout=30_000,
+    )
 
 
 def centres_drawn(pg) -> list[int]:
@@ -67,22 +95,24 @@ def set_range(pg, selector: str, value: float) -> int:
     before = pg.evaluate("window.studio.redraws")
     pg.eval_on_selector(
         selector,
-        "(el, v) => { el.value = String(v); el.dispatchEvent(new Event('input', {bubbles: true})); }",
+        MOVE_SLIDER,
         value,
     )
     return before
 
 
 def wait_redraw(pg, after: int, c: int | None = None) -> None:
-    cond = "window.studio.redraws > %d" % after
+    cond = f"window.studio.redraws > {after}"
     if c is not None:
-        cond += " && window.studio.lastRedraw && window.studio.lastRedraw.c === %d" % c
+        cond += f" && window.studio.lastRedraw && window.studio.lastRedraw.c === {c}"
     pg.wait_for_function(cond, timeout=15_000)
 
 
 def test_page_loads_with_fifteen_plots_and_a_viewer(page, server):
     assert page.locator("#plots .plot").count() == 15
-    fingers = page.eval_on_selector_all(".plot", "els => els.map(e => e.dataset.finger + '/' + e.dataset.coord)")
+    fingers = page.eval_on_selector_all(
+        ".plot", "els => els.map(e => e.dataset.finger + '/' + e.dataset.coord)"
+    )
     assert len(set(fingers)) == 15
     assert page.locator("#viewer").get_attribute("src").startswith("http://127.0.0.1:")
     assert page.locator("#grasp option").count() >= N_GRASPS
@@ -108,26 +138,27 @@ def test_changing_the_cluster_count_redraws_with_that_many_centres(page, c):
 
 def test_playing_backward_moves_the_hand(page, server):
     session = page.evaluate("window.studio.session")
-    page.wait_for_function(
-        "fetch('/api/viewer', {headers: {'studio-session': window.studio.session}})"
-        ".then(r => r.json()).then(j => j.clients >= 1)",
-        timeout=30_000,
-    )
+    wait_viewer_client(page)
     page.locator("#play-forward").click()
-    page.wait_for_timeout(400)
+    page.wait_for_function("window.studio.player.x > 8", timeout=20_000)
     page.locator("#pause").click()
-    start = viewer_state(server, session)
+    start = poll_viewer(server, session, lambda s: s["frames"] >= 1)
     x0 = page.evaluate("window.studio.player.x")
+    frames0 = page.evaluate("window.studio.player.frames")
     page.locator("#play-backward").click()
-    page.wait_for_timeout(500)
+    page.wait_for_function(
+        f"window.studio.player.x < {x0} - 3 && window.studio.player.frames >= {frames0 + 6}",
+        timeout=20_000,
+    )
     player = page.evaluate("window.studio.player")
-    later = viewer_state(server, session)
     page.locator("#pause").click()
+    later = poll_viewer(
+        server, session, lambda s: s["frames"] > start["frames"] + 1 and s["t"] < start["t"]
+    )
     assert player["direction"] == -1 and player["x"] < x0
-    assert later["frames"] > start["frames"] + 5, (start, later)
+    assert later["received"] >= start["received"] + 6, (start, later)
     moved = np.abs(np.asarray(later["q"]) - np.asarray(start["q"])).max()
     assert moved > 1e-3, f"the hand moved only {moved:.2e} rad"
-    assert later["t"] < start["t"]
     assert not page.errors, page.errors
 
 
@@ -136,23 +167,27 @@ def test_classify_ranks_the_true_grasp_of_a_held_out_demo_first(page, tmp_path):
     from studio.recordings.mcap_io import write_recording
 
     # operator 5 is not in the demo dataset the models are fitted on
-    held_out = [r for r in generate_demo(seed=0, n_operators=5, demos_per_operator=1) if r.subject == "op5"]
+    held_out = [
+        r for r in generate_demo(seed=0, n_operators=5, demos_per_operator=1) if r.subject == "op5"
+    ]
     rec = next(r for r in held_out if r.label == "cylinder")
     path = tmp_path / "held_out_cylinder.mcap"
     write_recording(path, rec)
 
     page.locator("#fit-all").click()
     page.wait_for_function(
-        "document.querySelector('#status').textContent.match(/15/)", timeout=30_000
+        f"window.studio.library && window.studio.library.labels.length === {N_GRASPS}",
+        timeout=30_000,
     )
     page.set_input_files("#classify-file", str(path))
     page.locator("#classify-run").click()
     page.wait_for_function(
-        "document.querySelectorAll('#classify-results .rank-row').length === %d" % N_GRASPS,
+        f"document.querySelectorAll('#classify-results .rank-row').length === {N_GRASPS}",
         timeout=30_000,
     )
     rows = page.eval_on_selector_all(
-        "#classify-results .rank-row", "els => els.map(e => [e.dataset.grasp, Number(e.dataset.norm)])"
+        "#classify-results .rank-row",
+        "els => els.map(e => [e.dataset.grasp, Number(e.dataset.norm)])",
     )
     assert len({g for g, _ in rows}) == N_GRASPS
     assert rows[0][0] == "cylinder", rows[:3]
@@ -171,25 +206,21 @@ def test_two_tabs_keep_their_own_state(browser, server):
     assert sa != sb
     b_centres = centres_drawn(b)
     # b's own first posture (its model at the cursor) must have landed before we compare
-    deadline = time.monotonic() + 20
-    while viewer_state(server, sb)["frames"] < 1 and time.monotonic() < deadline:
-        time.sleep(0.1)
-    b.wait_for_timeout(300)
-    b_hand = viewer_state(server, sb)
-    assert b_hand["frames"] >= 1, b_hand
+    b_hand = poll_viewer(server, sb, lambda s: s["frames"] >= 1)
 
     before = set_range(a, "#c", 7)
     wait_redraw(a, before, 7)
+    a_frames = a.evaluate("window.studio.player.frames")
     a.locator("#play-forward").click()
-    a.wait_for_timeout(500)
+    a.wait_for_function(f"window.studio.player.frames >= {a_frames + 6}", timeout=20_000)
     a.locator("#pause").click()
+    poll_viewer(server, sa, lambda s: s["received"] >= a_frames + 6)
 
     assert centres_drawn(a) == [7] * 15
     assert centres_drawn(b) == b_centres != [7] * 15
     assert b.locator("#c").input_value() != "7"
     b_after = viewer_state(server, sb)
     assert b_after["frames"] == b_hand["frames"] and b_after["q"] == b_hand["q"]
-    assert viewer_state(server, sa)["frames"] > 0
     context.close()
 
 
@@ -256,17 +287,18 @@ def test_replay_shows_the_moments_of_contact_and_plays_in_3d(page, server):
     assert len(hits) >= 3, hits  # the cylinder is held by most fingers
     assert all(" s" in text for _, text in hits)
     assert page.evaluate("window.studio.player.mode") == "replay"
-    page.wait_for_function(
-        "fetch('/api/viewer', {headers: {'studio-session': window.studio.session}})"
-        ".then(r => r.json()).then(j => j.clients >= 1)",
-        timeout=30_000,
-    )
+    wait_viewer_client(page)
     before = viewer_state(server, session)
+    frames = page.evaluate("window.studio.player.frames")
     page.locator("#play-forward").click()
-    page.wait_for_timeout(600)
+    page.wait_for_function(f"window.studio.player.frames >= {frames + 6}", timeout=20_000)
     page.locator("#pause").click()
-    after = viewer_state(server, session)
-    assert after["frames"] > before["frames"] and after["object"] == "cylinder", after
+    poll_viewer(
+        server,
+        session,
+        lambda s: s["received"] > before["received"] and s["object"] == "cylinder",
+        timeout=30,
+    )
     assert not page.errors, page.errors
 
 

@@ -39,12 +39,16 @@ def client(folders) -> TestClient:
 def test_page_and_vendor_files(client):
     page = client.get("/")
     assert page.status_code == 200 and page.text.lower().startswith("<!doctype html")
+    module = client.get("/static/app.js")
+    assert module.status_code == 200 and module.headers["cache-control"] == "no-cache"
+    assert page.headers["origin-agent-cluster"] == "?1"
     for name in ("bokeh.min.js", "bokeh-api.min.js"):
         r = client.get(f"/vendor/{name}")
         assert r.status_code == 200 and r.headers["content-type"].startswith("text/javascript")
         assert len(r.content) > 50_000
-    bad = client.get("/vendor/../../etc/passwd")
-    assert bad.status_code == 404
+    for escape in ("/vendor/..%2F..%2Fpyproject.toml", "/static/..%2Fpyproject.toml"):
+        bad = client.get(escape)
+        assert bad.status_code == 404 and "grasp-studio" not in bad.text, escape
     unknown = client.get("/vendor/evil.js")
     assert unknown.status_code == 404 and "bokeh.min.js" in unknown.json()["error"]
 
@@ -125,6 +129,31 @@ def test_session_names_are_checked(client, name):
     assert "name" in r.json()["error"]
 
 
+@pytest.mark.parametrize("name", ["..%2Fevil", ".hidden", "x" * 65, "a%00b"])
+def test_bad_session_names_in_paths_are_refused(client, name):
+    for r in (client.get(f"/api/sessions/{name}"), client.post(f"/api/sessions/{name}/load")):
+        assert r.status_code in (400, 404), r.text
+        assert "error" in r.json()
+
+
+def test_a_renamed_or_corrupt_session_file(client, folders):
+    _, saved_dir = folders
+    client.post("/api/fit", json={"label": "cylinder", "c": 4})
+    client.post("/api/sessions", json={"name": "first"})
+    (saved_dir / "first.studio.json").rename(saved_dir / "second.studio.json")
+    listed = [s["name"] for s in client.get("/api/sessions").json()["sessions"]]
+    assert listed == ["second"]
+    assert client.post("/api/sessions/second/load").status_code == 200
+
+    doc = json.loads((saved_dir / "second.studio.json").read_text())
+    grasp = doc["library"]["grasps"]["cylinder"]
+    grasp["centers"] = [[[float("nan")] * 3] * 4] * 5
+    (saved_dir / "bad.studio.json").write_text(json.dumps(doc))
+    r = client.post("/api/sessions/bad/load")
+    assert r.status_code == 400 and "NaN" in r.json()["error"], r.text
+    assert "bad.studio.json" in client.get("/api/sessions").json()["unreadable"]
+
+
 def test_a_dataset_inside_the_sessions_folder_is_saved_relative(tmp_path):
     data = tmp_path / "sessions" / "mine"
     data.mkdir(parents=True)
@@ -183,3 +212,5 @@ def test_serve_starts_on_a_saved_session(client, folders, monkeypatch, capsys):
     missing = main(["serve", "--session", str(saved_dir / "nope.studio.json"), "--no-viewer"])
     assert missing != 0
     assert "no such session file" in capsys.readouterr().err
+    clash = main(["serve", "--port", "8123", "--viser-port", "8123"])
+    assert clash != 0 and "two ports" in capsys.readouterr().err

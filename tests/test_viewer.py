@@ -3,6 +3,9 @@ the FastAPI viewer routes and socket, and ``studio serve`` options. viser runs o
 
 from __future__ import annotations
 
+import asyncio
+import gc
+import itertools
 import json
 import threading
 import time
@@ -19,7 +22,7 @@ from studio.hand.kinematics import HandKinematics
 from studio.hand.quaternions import xyzw_from_wxyz
 from studio.hand.spec import DEFAULT_HAND
 from studio.server import create_app
-from studio.server.routes_viewer import viewer_extension
+from studio.server.routes_viewer import _Socket, origin_matches, viewer_extension
 from studio.viewer import DEFAULT_SESSION, HandLayout, HandViewer, ViewerError
 from studio.viewer.framing import FILL, GRASP_SWEEP, CameraPose, frame_hand, hand_corners
 from studio.viewer.latest import LatestPostures
@@ -56,18 +59,32 @@ def app(viewer, tmp_path_factory):
     return create_app(tmp_path_factory.mktemp("empty"), extensions=[viewer_extension(viewer)])
 
 
-def drain(ws, quiet: float = 0.4, limit: float = 6.0) -> list[dict]:
-    """Every viser message received until the socket stays quiet for ``quiet`` seconds."""
+MARKERS = itertools.count()
+
+
+def drain(ws, viewer: HandViewer, cid: int, limit: float = 10.0) -> list[dict]:
+    """Every viser message queued for client ``cid`` before this call, in order.
+
+    A marker node is added to that client's scene; viser sends a client's messages in the
+    order queued, so reading until the marker arrives reads all earlier ones, however slow
+    the machine (``limit`` [s]: the overall timeout).
+    """
+    marker = f"/sync{next(MARKERS)}"
+    hand = viewer.client_hand(cid)
+    assert hand is not None, f"viser client {cid} has no hand"
+    hand.client.scene.add_frame(marker, show_axes=False)
     out: list[dict] = []
     deadline = time.monotonic() + limit
-    while time.monotonic() < deadline:
+    while (left := deadline - time.monotonic()) > 0:
         try:
-            frame = ws.recv(timeout=quiet)
+            frame = ws.recv(timeout=left)
         except TimeoutError:
             break
-        if isinstance(frame, bytes):
-            out += decode_window(frame)
-    return out
+        for m in decode_window(frame) if isinstance(frame, bytes) else ():
+            if m.get("name") == marker:
+                return out
+            out.append(m)
+    raise AssertionError(f"marker {marker} not received within {limit} s")
 
 
 def node_poses(messages: list[dict]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -126,17 +143,18 @@ def test_sent_transforms_put_fingertips_where_pinocchio_does(viewer):
     q = random_posture()
     ws = connect_probe(viewer.port, "fk")
     try:
-        client_of(viewer, "fk")
-        drain(ws)  # the hand's creation
+        cid = client_of(viewer, "fk")
+        drain(ws, viewer, cid)  # the hand's creation
         viewer.set_posture("fk", q, 0.5)
-        messages = drain(ws)
+        messages = drain(ws, viewer, cid)
     finally:
         ws.close()
     assert sum(m["type"] == "SetOrientationMessage" for m in messages) == 20
+    assert viewer.wait_for_clients("fk", 0)
     # replay everything this client was sent: creation (q = 0) and then the posture
     ws = connect_probe(viewer.port, "fk")  # a late client gets the newest posture at once
     try:
-        poses = node_poses(drain(ws))
+        poses = node_poses(drain(ws, viewer, client_of(viewer, "fk")))
     finally:
         ws.close()
     nodes = {link.link: link.node for link in viewer.layout.links}
@@ -200,8 +218,7 @@ def test_camera_frames_the_whole_hand(aspect, margin):
 def test_connecting_client_gets_theme_panel_and_camera(viewer):
     ws = connect_probe(viewer.port, "look", image_size=(300, 600))  # a tall, narrow canvas
     try:
-        client_of(viewer, "look")
-        messages = drain(ws)
+        messages = drain(ws, viewer, client_of(viewer, "look"))
     finally:
         ws.close()
     by_type: dict[str, list[dict]] = {}
@@ -293,11 +310,40 @@ def test_clients_without_a_session_path(viewer):
     assert viewer.wait_for_clients(DEFAULT_SESSION, shared)
 
 
+def test_sessions_beyond_the_cap_evict_idle_ones_only():
+    small = HandViewer(host="127.0.0.1", port=0, max_sessions=2).start()
+    try:
+        ws = connect_probe(small.port, "kept")
+        try:
+            client_of(small, "kept")
+            for k in range(4):
+                small.set_posture(f"idle{k}", np.zeros(20), float(k))
+            assert list(small._sessions) == ["kept", "idle3"]  # the bound one stays
+            assert small.state("idle2")["frames"] == 0  # dropped: reads as never seen
+            assert small.set_posture("kept", np.zeros(20)) == 1
+        finally:
+            ws.close()
+    finally:
+        small.stop()
+
+
+def test_postures_after_stop_are_refused():
+    stopped = HandViewer(host="127.0.0.1", port=0).start()
+    stopped.offer_posture("s", np.zeros(20), 0.0)
+    stopped.stop()
+    for send in (stopped.offer_posture, stopped.set_posture):
+        with pytest.raises(ViewerError, match="not running"):
+            send("s", np.zeros(20), 1.0)
+    with pytest.raises(ParameterError):  # bad input is still named first
+        stopped.offer_posture("s", [0.0])
+    assert not stopped.running and stopped.state("s")["t"] in (None, 0.0)
+
+
 def test_two_sessions_are_independent(viewer):
     one, two = connect_probe(viewer.port, "tab1"), connect_probe(viewer.port, "tab2")
     try:
         cid1, cid2 = client_of(viewer, "tab1"), client_of(viewer, "tab2")
-        drain(two)
+        drain(two, viewer, cid2)
         q = random_posture()
         assert viewer.set_posture("tab1", q, 1.25) == 1
         state1, state2 = viewer.state("tab1"), viewer.state("tab2")
@@ -311,7 +357,7 @@ def test_two_sessions_are_independent(viewer):
         np.testing.assert_allclose(
             [f.wxyz for f in hand2.joint_frames], viewer.layout.joint_wxyz(np.zeros(20))
         )
-        assert not [m for m in drain(two) if m["type"] == "SetOrientationMessage"]
+        assert not [m for m in drain(two, viewer, cid2) if m["type"] == "SetOrientationMessage"]
     finally:
         one.close()
         two.close()
@@ -324,8 +370,7 @@ def test_late_client_gets_newest_posture_and_object(viewer):
     assert viewer.show_object("late", "big_ball") is True
     ws = connect_probe(viewer.port, "late")
     try:
-        client_of(viewer, "late")
-        messages = drain(ws)
+        messages = drain(ws, viewer, client_of(viewer, "late"))
     finally:
         ws.close()
     poses = node_poses(messages)
@@ -335,6 +380,30 @@ def test_late_client_gets_newest_posture_and_object(viewer):
     assert viewer.state("late")["object"] == "big_ball"
     assert viewer.show_object("late", None) is True
     assert viewer.state("late")["object"] is None
+
+
+def test_show_object_superseded_by_a_newer_request(viewer, monkeypatch):
+    import studio.viewer.viewer as viewer_module
+
+    entered, gate = threading.Event(), threading.Event()
+    real = viewer_module.object_view
+
+    def slow_object_view(label, scale=1.0):
+        entered.set()
+        gate.wait(10.0)
+        return real(label, scale)
+
+    monkeypatch.setattr(viewer_module, "object_view", slow_object_view)
+    results: list[bool] = []
+    first = threading.Thread(target=lambda: results.append(viewer.show_object("sup", "big_ball")))
+    first.start()
+    try:
+        assert entered.wait(10.0)
+        assert viewer.show_object("sup", None) is True  # the newer request, done first
+    finally:
+        gate.set()
+        first.join(10.0)
+    assert results == [False] and viewer.state("sup")["object"] is None
 
 
 def test_posture_validation():
@@ -354,17 +423,18 @@ def test_posture_validation():
 
 def test_newest_posture_wins():
     applied: list[float] = []
-    gate = threading.Event()
+    taken, gate = threading.Event(), threading.Event()
 
     def slow_apply(_session, _q, t):
-        gate.wait(2.0)
+        taken.set()
+        gate.wait(10.0)
         applied.append(t)
 
     latest = LatestPostures(slow_apply)
     latest.start()
     try:
         latest.offer("s", np.zeros(20), -1.0)  # taken at once; its apply waits on the gate
-        time.sleep(0.05)
+        assert taken.wait(10.0), "the applier never took the first posture"
         for k in range(50):
             latest.offer("s", np.zeros(20), float(k))
         gate.set()
@@ -373,6 +443,39 @@ def test_newest_posture_wins():
         latest.stop()
     assert applied == [-1.0, 49.0]
     assert latest.superseded == 49
+
+
+def test_restart_after_a_timed_out_stop_keeps_one_applier():
+    taken, gate = threading.Event(), threading.Event()
+    applied: list[float] = []
+
+    def slow_apply(_session, _q, t):
+        taken.set()
+        gate.wait(10.0)
+        applied.append(t)
+
+    others = {t for t in threading.enumerate() if t.name == "studio-viewer-postures"}
+
+    def appliers() -> int:  # this instance's (other viewers have their own)
+        return sum(
+            t.name == "studio-viewer-postures" and t not in others for t in threading.enumerate()
+        )
+
+    latest = LatestPostures(slow_apply)
+    latest.start()
+    try:
+        latest.offer("s", np.zeros(20), 1.0)
+        assert taken.wait(10.0)
+        assert latest.stop(timeout=0.01) is False  # still applying
+        latest.start()  # the old thread carries on instead of a second one
+        assert appliers() == 1
+        gate.set()
+        latest.offer("s", np.zeros(20), 2.0)
+        assert latest.idle(10.0) and applied == [1.0, 2.0] and appliers() == 1
+    finally:
+        gate.set()
+        assert latest.stop(timeout=10.0) is True
+    assert appliers() == 0
 
 
 # ----------------------------------------------------------------------------- web routes
@@ -394,6 +497,20 @@ def test_viewer_url_uses_the_page_host(app, viewer):
     shared = client.get("/api/viewer").json()
     assert shared["url"].endswith(f"/studio/{DEFAULT_SESSION}")
     assert client.get("/api/viewer", headers={"studio-session": "no way"}).status_code == 400
+
+
+def test_viewer_url_follows_the_page_scheme(app, viewer):
+    port = viewer.port
+    assert viewer.url("lab", "s", "https") == (
+        f"https://lab:{port}/?websocket=wss://lab:{port}/studio/s"
+    )
+    assert viewer.url("lab", "s").startswith(f"http://lab:{port}/?websocket=ws://")
+    client = TestClient(app, base_url="https://lab.example.org")
+    got = client.get("/api/viewer", headers={"studio-session": "tls"}).json()
+    assert (
+        got["url"]
+        == f"https://lab.example.org:{port}/?websocket=wss://lab.example.org:{port}/studio/tls"
+    )
 
 
 def test_socket_applies_postures_and_objects(app, viewer):
@@ -440,6 +557,7 @@ def test_socket_applies_postures_and_objects(app, viewer):
 )
 def test_socket_answers_bad_messages_and_stays_open(app, message, needle):
     client = TestClient(app)
+    t = 1000.0 + next(MARKERS)  # this case's own abscissa: the session outlives the case
     with client.websocket_connect("/api/viewer/ws?session=errs") as ws:
         ws.send_text(message)
         reply = ws.receive_json()
@@ -447,14 +565,104 @@ def test_socket_answers_bad_messages_and_stays_open(app, message, needle):
         ws.send_bytes(b"\x00\x01")
         assert "not binary" in ws.receive_json()["error"]
         before = client.get("/api/viewer/state", headers={"studio-session": "errs"}).json()
-        ws.send_text(json.dumps({"q": [0.01] * 20, "t": 9.0}))  # still served
-        deadline = time.monotonic() + 5
+        ws.send_text(json.dumps({"q": [0.01] * 20, "t": t}))  # still served
+        deadline = time.monotonic() + 10
         while time.monotonic() < deadline:
             now = client.get("/api/viewer/state", headers={"studio-session": "errs"}).json()
-            if now["received"] > before["received"] and now["t"] == 9.0:
+            if now["t"] == t:
                 break
             time.sleep(0.02)
-        assert now["t"] == 9.0
+        assert now["t"] == t and now["received"] == before["received"] + 1
+
+
+class FakeSocketViewer:
+    """``show_object`` that blocks on ``gate`` and records labels and concurrency."""
+
+    def __init__(self) -> None:
+        self.gate, self.entered = threading.Event(), threading.Event()
+        self.calls: list[str | None] = []
+        self.running = self.most = 0
+        self.lock = threading.Lock()
+
+    def show_object(self, _session: str, label: str | None) -> bool:
+        with self.lock:
+            self.calls.append(label)
+            self.running += 1
+            self.most = max(self.most, self.running)
+        self.entered.set()
+        self.gate.wait(10.0)
+        with self.lock:
+            self.running -= 1
+        return True
+
+
+async def wait_until(test, timeout: float = 10.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not test():
+        assert time.monotonic() < deadline, "timed out"
+        await asyncio.sleep(0.01)
+
+
+def test_socket_places_one_object_at_a_time_newest_wins():
+    fake = FakeSocketViewer()
+
+    async def scenario() -> None:
+        socket = _Socket(None, fake, "s")  # type: ignore[arg-type]
+        socket.place("small_ball")
+        await asyncio.to_thread(fake.entered.wait, 10.0)
+        for label in ("big_ball", "mug", None, "cylinder"):  # each replaces the last
+            socket.place(label)
+        fake.gate.set()
+        await wait_until(lambda: socket._placing.done())
+
+    asyncio.run(scenario())
+    assert fake.calls == ["small_ball", "cylinder"] and fake.most == 1
+
+
+def test_socket_close_drops_the_waiting_placement():
+    fake = FakeSocketViewer()
+
+    async def scenario() -> None:
+        socket = _Socket(None, fake, "s")  # type: ignore[arg-type]
+        socket.place("small_ball")
+        await asyncio.to_thread(fake.entered.wait, 10.0)
+        socket.place("big_ball")
+        socket.close()  # the page left while small_ball was being placed
+        socket.place("mug")  # ignored after close
+        fake.gate.set()
+        await wait_until(lambda: fake.running == 0)
+        await asyncio.sleep(0.05)
+        assert socket._placing.cancelled()
+
+    asyncio.run(scenario())
+    assert fake.calls == ["small_ball"]
+
+
+def test_origin_matches():
+    assert origin_matches("http://lab:8000", "lab:8000", "ws")
+    assert origin_matches("http://LAB", "lab:80", "ws")
+    assert origin_matches("https://lab", "lab", "wss")
+    assert origin_matches("http://[::1]:8000", "[::1]:8000", "ws")
+    assert not origin_matches("http://lab:8001", "lab:8000", "ws")
+    assert not origin_matches("https://evil.example", "lab:8000", "ws")
+    assert not origin_matches("http://lab", "lab:8000", "ws")
+    for odd in ("null", "", "file://", "http://[::1", "http://lab:8000/x", "lab:8000"):
+        assert not origin_matches(odd, "lab:8000", "ws"), odd
+    assert not origin_matches("http://lab:8000", "", "ws")
+
+
+def test_socket_rejects_another_origin(app):
+    client = TestClient(app)
+    evil = {"origin": "https://evil.example"}
+    with client.websocket_connect("/api/viewer/ws?session=og", headers=evil) as ws:
+        with pytest.raises(WebSocketDisconnect) as closed:
+            ws.receive_json()
+    assert closed.value.code == 1008 and "evil.example" in closed.value.reason
+    assert client.get("/api/viewer/state", headers={"studio-session": "og"}).json()["received"] == 0
+    own = {"origin": "http://testserver"}  # the page's own origin (TestClient's host)
+    with client.websocket_connect("/api/viewer/ws?session=og", headers=own) as ws:
+        ws.send_text("[]")
+        assert "neither" in ws.receive_json()["error"]
 
 
 def test_socket_rejects_a_bad_session(app):
@@ -485,6 +693,26 @@ def test_app_shutdown_stops_the_viewer(tmp_path):
         assert client.get("/api/viewer").json()["enabled"] is True
     assert not own.running
     own.stop()  # idempotent
+
+
+def test_viewer_stops_when_its_app_is_dropped(tmp_path):
+    unused = HandViewer(port=0)
+    app = create_app(tmp_path, extensions=[viewer_extension(unused)])
+    TestClient(app).get("/api/viewer")  # no `with`: the lifespan never runs
+    assert unused.running
+    del app
+    gc.collect()
+    assert not unused.running
+
+    broken = HandViewer(port=0)
+
+    def boom(_app, _state):
+        raise RuntimeError("a later extension failed")
+
+    with pytest.raises(RuntimeError, match="later extension"):
+        create_app(tmp_path, extensions=[viewer_extension(broken), boom])
+    gc.collect()
+    assert not broken.running
 
 
 # ----------------------------------------------------------------------------- serve

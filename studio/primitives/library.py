@@ -23,6 +23,8 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
+import numpy as np
+
 from studio.atomic import atomic_write_text
 from studio.errors import FormatError, ParameterError, StudioError, choices
 from studio.hand.joints import FINGERS
@@ -135,3 +137,31 @@ class GraspLibrary:
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise FormatError(f"{path}: not valid JSON ({exc})") from None
         return cls.from_dict(doc, source=str(path))
+
+
+def check_usable(lib: GraspLibrary, source: str) -> None:
+    """Evaluate every primitive once, so a malformed model fails here and not in a later call."""
+    sizes = set()
+    from studio.primitives.normalise import step_times
+
+    t = step_times(lib.n_steps)
+    for label, prim in lib.primitives.items():
+        try:
+            tips, q = prim.fingertips(t), prim.joint_angles(t)
+            centers = np.asarray(prim.centers_, dtype=float)
+        except (ValueError, TypeError, IndexError, KeyError, AttributeError) as exc:
+            raise FormatError(
+                f"{source}: grasp {label!r} is malformed ({type(exc).__name__}: {exc})"
+            ) from None
+        if (
+            tips.shape != (5, t.size, 3)
+            or q.shape != (t.size, 20)
+            or centers.ndim != 3
+            or centers.shape[0] != 5
+        ):
+            raise FormatError(f"{source}: grasp {label!r} has arrays of the wrong shape")
+        if not (np.isfinite(tips).all() and np.isfinite(centers).all()):
+            raise FormatError(f"{source}: grasp {label!r} holds NaN or inf values")
+        sizes.add(centers.shape[1])
+    if len(sizes) > 1:
+        raise FormatError(f"{source}: grasps have different cluster counts {sorted(sizes)}")

@@ -35,7 +35,7 @@ log = logging.getLogger("studio.server")
 
 Extension = Callable[[FastAPI, StudioState], None]
 """A hook run once by :func:`create_app`: mount a web page, start a viser viewer, subscribe to
-``state.events``... (``serve --viser`` will pass one)."""
+``state.events``... (``studio serve`` passes the 3D viewer's, see routes_viewer)."""
 
 
 def _field(loc: Sequence) -> str:

@@ -19,6 +19,7 @@ from fastapi.responses import JSONResponse, Response
 from studio.errors import FormatError, ParameterError, choices
 from studio.hand.joints import FINGERS
 from studio.primitives import GraspLibrary, GraspPrimitive
+from studio.primitives.library import check_usable
 from studio.primitives.normalise import step_times
 from studio.server.deps import Session, State
 from studio.server.errors import NotFoundError, UploadTooLargeError
@@ -188,32 +189,6 @@ def export_models(state: State, session: Session) -> JSONResponse:
     )
 
 
-def _check_usable(lib: GraspLibrary, source: str) -> None:
-    """Evaluate every primitive once, so a malformed model fails here and not in a later call."""
-    sizes = set()
-    t = step_times(lib.n_steps)
-    for label, prim in lib.primitives.items():
-        try:
-            tips, q = prim.fingertips(t), prim.joint_angles(t)
-            centers = np.asarray(prim.centers_, dtype=float)
-        except (ValueError, TypeError, IndexError, KeyError, AttributeError) as exc:
-            raise FormatError(
-                f"{source}: grasp {label!r} is malformed ({type(exc).__name__}: {exc})"
-            ) from None
-        if (
-            tips.shape != (5, t.size, 3)
-            or q.shape != (t.size, 20)
-            or centers.ndim != 3
-            or centers.shape[0] != 5
-        ):
-            raise FormatError(f"{source}: grasp {label!r} has arrays of the wrong shape")
-        if not (np.isfinite(tips).all() and np.isfinite(centers).all()):
-            raise FormatError(f"{source}: grasp {label!r} holds NaN or inf values")
-        sizes.add(centers.shape[1])
-    if len(sizes) > 1:
-        raise FormatError(f"{source}: grasps have different cluster counts {sorted(sizes)}")
-
-
 @router.post(
     "/api/models/import",
     response_model=ModelList,
@@ -235,7 +210,7 @@ def import_models(
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise FormatError(f"{name}: not valid JSON ({exc})") from None
     lib = GraspLibrary.from_dict(doc, source=name)
-    _check_usable(lib, name)
+    check_usable(lib, name)
     state.sessions.set(session, lib)
     state.events.publish("library_imported", session=session, grasps=lib.labels)
     return list_models(state, session)

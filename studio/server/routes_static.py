@@ -69,11 +69,24 @@ def merge_presets(labels: list[str]) -> dict[str, str]:
     return presets
 
 
+def _bounds(field) -> list[float]:
+    """[lower, upper] of a numeric pydantic field (ge/gt and le/lt constraints)."""
+    lo = hi = None
+    for item in field.metadata:
+        lo = next(
+            (getattr(item, k) for k in ("ge", "gt") if getattr(item, k, None) is not None), lo
+        )
+        hi = next(
+            (getattr(item, k) for k in ("le", "lt") if getattr(item, k, None) is not None), hi
+        )
+    return [lo, hi]
+
+
 @router.get("/api/config", summary="what the page's controls offer, and their defaults")
 def config(state: State) -> dict[str, Any]:
-    from studio.server.schemas import FitRequest
+    from studio.server.schemas import ModelParameters
 
-    fields = FitRequest.model_fields
+    fields = ModelParameters.model_fields
     return {
         "version": __version__,
         "viewer": {"enabled": state.viewer is not None},
@@ -81,11 +94,11 @@ def config(state: State) -> dict[str, Any]:
             "c": fields["c"].default,
             "m": fields["m"].default,
             "m_proj": fields["m_proj"].default,
-            "method": "fce",
+            "method": fields["method"].default,
             "combine": fields["combine"].default,
             "n_steps": fields["n_steps"].default,
         },
-        "limits": {"c": [2, 50], "m": [1.05, 10.0], "m_proj": [1.05, 10.0]},
+        "limits": {key: _bounds(fields[key]) for key in ("c", "m", "m_proj")},
         "methods": list(METHODS),
         "norms": list(NORMS),
         "merge_presets": merge_presets(state.store.labels()),
@@ -93,6 +106,15 @@ def config(state: State) -> dict[str, Any]:
         "formats": list(UPLOAD_FORMATS),
         "max_upload_bytes": state.max_upload_bytes,
     }
+
+
+class PageFiles(StaticFiles):
+    """The page's modules: revalidated on every load, so an upgrade never runs stale code."""
+
+    def file_response(self, *args, **kwargs):
+        response = super().file_response(*args, **kwargs)
+        response.headers["cache-control"] = "no-cache"
+        return response
 
 
 def install_page(app: FastAPI, frontend: Path = FRONTEND_DIR) -> None:
@@ -107,4 +129,4 @@ def install_page(app: FastAPI, frontend: Path = FRONTEND_DIR) -> None:
         return FileResponse(page, headers={"cache-control": "no-cache", **PAGE_HEADERS})
 
     if frontend.is_dir():
-        app.mount("/static", StaticFiles(directory=frontend), name="static")
+        app.mount("/static", PageFiles(directory=frontend), name="static")

@@ -10,8 +10,15 @@ the socket closes with a reason.
 Socket messages (JSON text): ``{"q": [20 floats, rad], "t": float}`` shows a posture
 (newest wins: a posture not yet applied is replaced by the next, see
 :meth:`HandViewer.offer_posture`); ``{"object": label | null}`` shows a demo grasp's object
-(placed off the event loop). Bad messages are answered ``{"error": "..."}``; the socket
-stays open.
+(placed off the event loop, at most one placement per socket at a time: a newer request
+replaces one still waiting, see :class:`_Socket`). Bad messages are answered
+``{"error": "..."}``; the socket stays open.
+
+The socket only serves its own page: a browser sends ``Origin`` with every WebSocket, and
+when it names another host:port than the request's ``Host`` the socket is closed with
+:data:`CLOSE_BAD_ORIGIN` (so another website cannot drive a local user's hand). Clients
+without ``Origin`` (scripts, benchmarks) are served. Behind a reverse proxy, keep the
+``Host`` header (e.g. nginx ``proxy_set_header Host $host``).
 """
 
 from __future__ import annotations
@@ -20,7 +27,9 @@ import asyncio
 import json
 import logging
 import re
+import weakref
 from typing import Any
+from urllib.parse import urlsplit
 
 from fastapi import APIRouter, FastAPI, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import JSONResponse
@@ -40,6 +49,8 @@ router = APIRouter(tags=["viewer"])
 DISABLED_REASON = "the 3D viewer is disabled (studio serve was started with --no-viewer)"
 CLOSE_DISABLED = 1013  # try again later
 CLOSE_BAD_SESSION = 1008  # policy violation
+CLOSE_BAD_ORIGIN = 1008  # policy violation
+_DEFAULT_PORTS = {"http": 80, "ws": 80, "https": 443, "wss": 443}
 _HOST_RE = re.compile(r"^(\[[0-9A-Fa-f:.%]+\]|[A-Za-z0-9.-]+)$")
 _USAGE = "expected {'q': [20 joint angles, rad], 't': number} or {'object': label | null}"
 
@@ -72,6 +83,34 @@ def page_hostname(request: Request) -> str:
     return host if _HOST_RE.match(host) else "localhost"
 
 
+def _host_port(netloc: str, scheme: str) -> tuple[str, int] | None:
+    """(lower-case hostname, port) of ``host[:port]``, the scheme's default port when none is
+    given; None when malformed."""
+    try:
+        parts = urlsplit(f"//{netloc}")
+        port = parts.port
+    except ValueError:
+        return None
+    if not parts.hostname or parts.username is not None or parts.path:
+        return None
+    default = _DEFAULT_PORTS.get(scheme.lower())
+    port = port if port is not None else default
+    return None if port is None else (parts.hostname.lower(), port)
+
+
+def origin_matches(origin: str, host: str, scheme: str) -> bool:
+    """True when a browser's ``Origin`` (``scheme://host[:port]``) names the same host and
+    port as the ``Host`` header of a request made with ``scheme`` (``ws`` / ``wss``)."""
+    try:
+        parts = urlsplit(origin)
+    except ValueError:  # e.g. "http://[::1"
+        return False
+    if parts.scheme.lower() not in ("http", "https") or parts.path or parts.query:
+        return False  # "null" (sandboxed frames, file://) and anything odd
+    mine = _host_port(parts.netloc, parts.scheme)
+    return mine is not None and mine == _host_port(host, scheme)
+
+
 @router.get("/api/viewer", response_model=ViewerInfo, summary="the 3D viewer's URL for you")
 def viewer_info(request: Request, state: State, session: Session) -> ViewerInfo:
     viewer: HandViewer | None = state.viewer
@@ -79,7 +118,7 @@ def viewer_info(request: Request, state: State, session: Session) -> ViewerInfo:
         return ViewerInfo(enabled=False, url=None, clients=0)
     return ViewerInfo(
         enabled=True,
-        url=viewer.url(page_hostname(request), session),
+        url=viewer.url(page_hostname(request), session, request.url.scheme),
         clients=viewer.clients(session),
     )
 
@@ -98,13 +137,22 @@ def viewer_state(state: State, session: Session) -> Any:
 
 
 class _Socket:
-    """One page's viewer socket: parse, validate, hand over; errors go back as JSON."""
+    """One page's viewer socket: parse, validate, hand over; errors go back as JSON.
+
+    Object placements run in a worker thread (up to ~1.5 s each), one at a time per socket:
+    a request arriving while one runs waits, and a newer one replaces it (newest wins), so a
+    page streaming ``{"object"}`` messages holds at most one executor thread.
+    :meth:`close` (on disconnect) drops the waiting request and cancels the placing task; a
+    placement already running in its thread finishes, and its result is ignored.
+    """
 
     def __init__(self, websocket: WebSocket, viewer: HandViewer, session: str) -> None:
         self.websocket = websocket
         self.viewer = viewer
         self.session = session
-        self.placing: set[asyncio.Task] = set()
+        self._wanted: tuple[str | None] | None = None  # the waiting request: (label,)
+        self._placing: asyncio.Task | None = None
+        self._closed = False
 
     async def error(self, message: str) -> None:
         try:
@@ -136,7 +184,16 @@ class _Socket:
             await self.error(f"internal error ({type(exc).__name__}: {exc}); please report it")
 
     def place(self, label: str | None) -> None:
-        async def run() -> None:
+        """Ask for ``label``'s object (None: none); replaces a request still waiting."""
+        if self._closed:
+            return
+        self._wanted = (label,)
+        if self._placing is None or self._placing.done():
+            self._placing = asyncio.get_running_loop().create_task(self._place_all())
+
+    async def _place_all(self) -> None:
+        while self._wanted is not None and not self._closed:
+            (label,), self._wanted = self._wanted, None
             try:
                 await asyncio.to_thread(self.viewer.show_object, self.session, label)
             except StudioError as exc:
@@ -145,15 +202,23 @@ class _Socket:
                 log.exception("showing object %r failed", label)
                 await self.error(f"object {label!r}: internal error ({type(exc).__name__})")
 
-        task = asyncio.get_running_loop().create_task(run())
-        self.placing.add(task)
-        task.add_done_callback(self.placing.discard)
+    def close(self) -> None:
+        """The page left: drop the waiting request, stop waiting for the running one."""
+        self._closed, self._wanted = True, None
+        if self._placing is not None:
+            self._placing.cancel()
 
 
 @router.websocket("/api/viewer/ws")
 async def viewer_socket(websocket: WebSocket) -> None:
     """Postures and objects for the session's hand (``?session=<id>``, else the cookie)."""
     await websocket.accept()
+    origin = websocket.headers.get("origin")
+    host = websocket.headers.get("host", "")
+    if origin is not None and not origin_matches(origin, host, websocket.url.scheme):
+        reason = f"origin {origin[:60]!a} is not this server ({host[:40]!a})"
+        await websocket.close(CLOSE_BAD_ORIGIN, reason[:120])
+        return
     viewer: HandViewer | None = websocket.app.state.studio.viewer
     if viewer is None or not viewer.running:
         await websocket.send_json({"error": DISABLED_REASON})
@@ -165,7 +230,7 @@ async def viewer_socket(websocket: WebSocket) -> None:
         or DEFAULT_SESSION
     )
     if not valid_session(session):
-        reason = f"session must be 1-64 letters, digits, '_' or '-', got {session[:64]!r}"
+        reason = f"session must be 1-64 letters, digits, '_' or '-', got {session[:64]!a}"
         await websocket.send_json({"error": reason})
         await websocket.close(CLOSE_BAD_SESSION, reason[:120])
         return
@@ -178,6 +243,8 @@ async def viewer_socket(websocket: WebSocket) -> None:
             await socket.handle(message.get("text"))
     except WebSocketDisconnect:
         pass
+    finally:
+        socket.close()
 
 
 def viewer_extension(
@@ -195,8 +262,12 @@ def viewer_extension(
         port: viser port of a viewer made here (0 or None: any free port).
         enabled: False installs the routes with the viewer disabled (``--no-viewer``).
 
-    The viewer is started when ``create_app`` runs the extension, stored in
-    ``state.viewer`` and stopped at the app's shutdown (``stop()`` is idempotent).
+    The viewer is started when ``create_app`` runs the extension (so ``state.viewer.port``
+    is known before the server runs, e.g. for ``studio serve`` to print it), stored in
+    ``state.viewer`` and, as ``stop()`` is idempotent, stopped by whichever comes first:
+    the app's shutdown (lifespan), the app being garbage-collected (an app whose lifespan
+    never ran, e.g. a ``TestClient`` used without ``with``, or a ``create_app`` that raised
+    in a later extension), or interpreter exit (``weakref.finalize`` runs at exit too).
     """
 
     def install(app: FastAPI, state: StudioState) -> None:
@@ -204,6 +275,7 @@ def viewer_extension(
             started = (viewer or HandViewer(host=host, port=port)).start()
             state.viewer = started
             app.router.add_event_handler("shutdown", started.stop)
+            weakref.finalize(app, started.stop)  # holds the viewer, not the app
         app.include_router(router)
 
     return install

@@ -16,8 +16,10 @@ earlier session.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
+import threading
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -26,12 +28,15 @@ from typing import Any
 from studio.atomic import atomic_write_text
 from studio.errors import FormatError, ParameterError, StudioError
 from studio.primitives import GraspLibrary
+from studio.primitives.library import check_usable
 
 SESSION_FORMAT = "grasp-studio.session"
 SESSION_VERSION = 1
 SUFFIX = ".studio.json"
 MAX_PARAMETERS_BYTES = 64 * 1024
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+_SAVING = threading.Lock()
+"""Serialises saves: a name's existence check and its write happen as one step."""
 
 
 class SessionExistsError(StudioError):
@@ -143,10 +148,6 @@ def save_session(
         raise ParameterError("parameters must be a JSON object")
     if len(json.dumps(parameters)) > MAX_PARAMETERS_BYTES:
         raise ParameterError(f"parameters exceed {MAX_PARAMETERS_BYTES} bytes of JSON")
-    if path.exists() and not overwrite:
-        raise SessionExistsError(
-            f"a session named {name!r} exists already; choose another name or overwrite it"
-        )
     saved = SavedSession(
         name=name,
         saved_at=datetime.now(UTC).isoformat(timespec="seconds"),
@@ -155,8 +156,19 @@ def save_session(
         parameters=parameters,
         library=library,
     )
-    Path(folder).mkdir(parents=True, exist_ok=True)
-    atomic_write_text(path, json.dumps(saved.to_dict(base=Path(folder))))
+    text = json.dumps(saved.to_dict(base=Path(folder)))
+    with _SAVING:
+        if path.exists() and not overwrite:
+            raise SessionExistsError(
+                f"a session named {name!r} exists already; choose another name or overwrite it"
+            )
+        try:
+            Path(folder).mkdir(parents=True, exist_ok=True)
+            atomic_write_text(path, text)
+        except OSError as exc:
+            raise FormatError(
+                f"cannot save session {name!r} in {folder} ({exc.strerror or exc})"
+            ) from None
     return saved
 
 
@@ -167,9 +179,16 @@ def read_session(path: Path) -> SavedSession:
         doc = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise FormatError(f"{path}: no such session file") from None
+    except OSError as exc:
+        raise FormatError(f"{path.name}: cannot be read ({exc.strerror or exc})") from None
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise FormatError(f"{path.name}: not valid JSON ({exc})") from None
-    return SavedSession.from_dict(doc, path.name, base=path.parent)
+    saved = SavedSession.from_dict(doc, path.name, base=path.parent)
+    check_usable(saved.library, f"{path.name} (library)")
+    stem = path.name[: -len(SUFFIX)] if path.name.endswith(SUFFIX) else path.stem
+    if saved.name != stem:  # a renamed file: its file name is what lists and loads it
+        saved = dataclasses.replace(saved, name=stem)
+    return saved
 
 
 def list_sessions(folder: Path) -> tuple[list[SavedSession], dict[str, str]]:

@@ -55,18 +55,9 @@ class UploadResult(BaseModel):
     added: list[RecordingInfo]
 
 
-class FitRequest(_Strict):
-    """``POST /api/fit``: which demonstrations, and the TS model's hyperparameters."""
+class ModelParameters(_Strict):
+    """The TS model's hyperparameters, shared by ``/api/fit`` and ``/api/fit/all``."""
 
-    recording_ids: list[str] | None = Field(
-        None, min_length=1, max_length=2000, description="demonstrations to fit (one grasp)"
-    )
-    label: str | None = Field(
-        None,
-        min_length=1,
-        max_length=80,
-        description="grasp label: all its recordings, or the name for recording_ids",
-    )
     c: int = Field(10, ge=2, le=50, description="clusters per model (n_clusters)")
     m: float = Field(2.0, gt=1.0, le=10.0, description="fuzzifier of the clustering")
     m_proj: float = Field(2.0, gt=1.0, le=10.0, description="fuzzifier of the time memberships")
@@ -76,15 +67,9 @@ class FitRequest(_Strict):
     projection: Projection | None = None
     combine: Combine = "mean"
     n_steps: int = Field(33, ge=4, le=400, description="time steps per normalised demonstration")
-    grid: int = Field(200, ge=2, le=2000, description="points of the model curve in the plot data")
-    include_originals: bool = Field(
-        True, description="send the normalised originals (false on a refit of the same grasp)"
-    )
 
     @model_validator(mode="after")
-    def _check(self) -> FitRequest:
-        if self.recording_ids is None and self.label is None:
-            raise ValueError("give recording_ids or label")
+    def _check_steps(self) -> ModelParameters:
         if self.c > self.n_steps:
             raise ValueError(f"c ({self.c}) must not exceed n_steps ({self.n_steps})")
         return self
@@ -100,6 +85,34 @@ class FitRequest(_Strict):
             if getattr(self, key) is not None:
                 params[key] = getattr(self, key)
         return params
+
+
+class FitRequest(ModelParameters):
+    """``POST /api/fit``: which demonstrations, and the TS model's hyperparameters."""
+
+    recording_ids: list[str] | None = Field(
+        None, min_length=1, max_length=2000, description="demonstrations to fit (one grasp)"
+    )
+    label: str | None = Field(
+        None,
+        min_length=1,
+        max_length=80,
+        description="grasp label: all its recordings, or the name for recording_ids",
+    )
+    grid: int = Field(200, ge=2, le=2000, description="points of the model curve in the plot data")
+    include_originals: bool = Field(
+        True, description="send the normalised originals (false on a refit of the same grasp)"
+    )
+
+    @model_validator(mode="after")
+    def _check_source(self) -> FitRequest:
+        if self.recording_ids is None and self.label is None:
+            raise ValueError("give recording_ids or label")
+        return self
+
+
+class FitAllRequest(ModelParameters):
+    """``POST /api/fit/all``: one primitive per grasp label of the dataset."""
 
 
 class PlotData(BaseModel):
@@ -118,29 +131,6 @@ class PlotData(BaseModel):
     time_centers: list[list[float]] = Field(description="time centres per finger, (5, c)")
     joints: list[list[float]] = Field(description="model joint angles on the grid [rad], (G, 20)")
     duration_s: float = Field(description="real duration the normalised time 1..N spans [s]")
-
-
-class FitAllRequest(_Strict):
-    """``POST /api/fit/all``: one primitive per grasp label of the dataset."""
-
-    c: int = Field(10, ge=2, le=50, description="clusters per model (n_clusters)")
-    m: float = Field(2.0, gt=1.0, le=10.0, description="fuzzifier of the clustering")
-    m_proj: float = Field(2.0, gt=1.0, le=10.0, description="fuzzifier of the time memberships")
-    method: Method = "fce"
-    estimator: Estimator | None = None
-    alpha: float | None = Field(None, ge=0.0, le=1.0, description="elliptotype weight (fce)")
-    projection: Projection | None = None
-    combine: Combine = "mean"
-    n_steps: int = Field(33, ge=4, le=400, description="time steps per normalised demonstration")
-
-    @model_validator(mode="after")
-    def _check(self) -> FitAllRequest:
-        if self.c > self.n_steps:
-            raise ValueError(f"c ({self.c}) must not exceed n_steps ({self.n_steps})")
-        return self
-
-    def model_params(self) -> dict[str, Any]:
-        return FitRequest.model_params(self)  # type: ignore[arg-type]
 
 
 class FitAllResponse(BaseModel):

@@ -100,6 +100,11 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError(f"--port must be within 1..65535, got {args.port}")
     if not 0 <= args.viser_port < 65536:
         raise ParameterError(f"--viser-port must be within 0..65535, got {args.viser_port}")
+    if not args.no_viewer and args.viser_port == args.port:
+        raise ParameterError(
+            f"--port and --viser-port are both {args.port}: the page and the 3D viewer need "
+            "two ports (or pass --no-viewer)"
+        )
     if not args.max_upload_mb > 0:
         raise ParameterError(f"--max-upload-mb must be > 0, got {args.max_upload_mb}")
     library = GraspLibrary.load(args.models) if args.models else None

@@ -32,7 +32,7 @@ Listener = Callable[[str, dict[str, Any]], None]
 
 
 class Events:
-    """Publish/subscribe hook for later front ends (the viser 3D hand, a live web page).
+    """Publish/subscribe hook: listeners (a log, a front end) hear what changed.
 
     Listeners are called synchronously with ``(event, payload)``; events are
     ``recording_added``, ``recording_deleted``, ``model_fitted``, ``library_imported`` and

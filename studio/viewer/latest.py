@@ -36,23 +36,36 @@ class LatestPostures:
         """Postures replaced by a newer one before they were applied."""
 
     def start(self) -> None:
-        """Start the applying thread (once)."""
-        if self._thread is None:
+        """Start the applying thread (once). After a :meth:`stop` whose join timed out, the
+        old thread (still applying) carries on as the one applier instead of a second."""
+        with self._wake:
             self._stopping = False
-            self._thread = threading.Thread(
-                target=self._run, name="studio-viewer-postures", daemon=True
-            )
-            self._thread.start()
+            if self._thread is None or not self._thread.is_alive():
+                self._thread = threading.Thread(
+                    target=self._run, name="studio-viewer-postures", daemon=True
+                )
+                self._thread.start()
 
-    def stop(self, timeout: float = 2.0) -> None:
-        """Stop the thread; postures still pending are dropped."""
+    def stop(self, timeout: float = 2.0) -> bool:
+        """Stop the thread; postures still pending are dropped.
+
+        Args:
+            timeout: how long to wait for a posture being applied [s].
+
+        Returns:
+            True when the thread has ended (or never ran), False when it is still applying
+            after ``timeout`` (it ends after that posture; until then :meth:`start` reuses it).
+        """
         with self._wake:
             self._stopping = True
             self._pending.clear()
             self._wake.notify_all()
-        if self._thread is not None:
-            self._thread.join(timeout)
-            self._thread = None
+            thread = self._thread
+        if thread is None:
+            return True
+        if thread is not threading.current_thread():
+            thread.join(timeout)
+        return not thread.is_alive()
 
     def offer(self, session: str, q: np.ndarray, t: float | None) -> bool:
         """Leave the newest posture of ``session``; True when it replaced a pending one."""
@@ -75,6 +88,7 @@ class LatestPostures:
                 self._wake.notify_all()
                 self._wake.wait_for(lambda: self._pending or self._stopping)
                 if self._stopping:
+                    self._thread = None  # cleared by the thread itself: no second applier
                     return
                 batch, self._pending = self._pending, {}
                 self._busy = True

@@ -119,8 +119,12 @@ class SessionView:
         object: label of the demo grasp whose object is shown (None: no object).
         object_view: that object's placed primitives (an ObjectView, or None).
         clients: viser client ids bound to this session.
-        object_seq: request counter; a slow object placement that was superseded is dropped.
-        lock: guards the fields above and the session's client scenes.
+        object_seq: number of the newest object request (a viewer-wide counter); a slow
+            placement overtaken by a newer request is dropped.
+        lock: guards ``q``, ``t``, ``frames``, ``object*`` and the session's client scenes;
+            held during viser calls. ``clients`` is guarded by the viewer's table lock and
+            ``received`` by a lock of its own (:meth:`note_received`), so neither waits on
+            viser work.
     """
 
     name: str
@@ -133,6 +137,12 @@ class SessionView:
     clients: set[int] = field(default_factory=set)
     object_seq: int = 0
     lock: threading.RLock = field(default_factory=threading.RLock, repr=False)
+    _tally: threading.Lock = field(default_factory=threading.Lock, repr=False)
+
+    def note_received(self) -> None:
+        """Count one received posture; never waits on :attr:`lock` (event-loop safe)."""
+        with self._tally:
+            self.received += 1
 
     def snapshot(self) -> dict[str, Any]:
         """The JSON-ready state: ``frames``, ``t``, ``q`` (list), ``clients`` (count),

@@ -54,6 +54,12 @@ class HandViewer:
         spec: the hand definition (one URDF for viser, Pinocchio and MuJoCo).
         scale: hand-size factor.
         max_sessions: sessions remembered (see :data:`MAX_SESSIONS`).
+
+    Locks: a session's ``view.lock`` is held while its clients' scenes are updated (viser
+    calls); the viewer's table lock (sessions, client bindings) is only ever held for
+    dictionary work, inside or outside a ``view.lock`` (never the other way round), so the
+    calls made from the event loop (:meth:`offer_posture`, :meth:`clients`) never wait on
+    viser.
     """
 
     def __init__(
@@ -71,7 +77,8 @@ class HandViewer:
         self._max_sessions = int(max_sessions)
         self._sessions: OrderedDict[str, SessionView] = OrderedDict()
         self._hands: dict[int, tuple[str | None, ClientHand]] = {}
-        self._lock = threading.RLock()
+        self._lock = threading.RLock()  # the tables above and SessionView.clients; no viser
+        self._object_seq = 0  # object requests so far (all sessions), under self._lock
         self._postures = LatestPostures(self._apply)
         self._server: Any = None
 
@@ -99,7 +106,8 @@ class HandViewer:
 
     def stop(self) -> None:
         """Stop the posture thread and the viser server (idempotent)."""
-        self._postures.stop()
+        if not self._postures.stop():
+            log.warning("the posture thread is still applying; it ends after that posture")
         server, self._server = self._server, None
         if server is not None:
             server.stop()
@@ -123,12 +131,23 @@ class HandViewer:
         """The port viser listens on (ViewerError before :meth:`start`)."""
         return int(self._running_server().get_port())
 
-    def url(self, host: str, session: str) -> str:
+    def url(self, host: str, session: str, scheme: str = "http") -> str:
         """The viser client URL for a page loaded from ``host``: it connects on
-        ``/studio/<session>``. ``host`` is a hostname (``[...]`` for IPv6)."""
+        ``/studio/<session>``.
+
+        Args:
+            host: a hostname (``[...]`` for IPv6).
+            session: the session id.
+            scheme: the page's scheme: ``"https"`` gives ``https://`` and ``wss://``, anything
+                else ``http://`` and ``ws://``. viser itself only speaks plain HTTP, so an
+                https page needs a TLS proxy in front of :attr:`port` (else the browser
+                blocks the iframe as mixed content).
+        """
         check_session(session)
+        secure = scheme.lower() in ("https", "wss")
         base = f"{host}:{self.port}"
-        return f"http://{base}/?websocket=ws://{base}{PATH_PREFIX}{session}"
+        http, ws = ("https", "wss") if secure else ("http", "ws")
+        return f"{http}://{base}/?websocket={ws}://{base}{PATH_PREFIX}{session}"
 
     def _running_server(self) -> Any:
         if self._server is None:
@@ -136,13 +155,19 @@ class HandViewer:
         return self._server
 
     # ------------------------------------------------------------------ sessions
-    def _session(self, session: str) -> SessionView:
-        """The session's view, created when new; evicts idle sessions beyond the cap."""
+    def _session(self, session: str, bind: int | None = None) -> SessionView:
+        """The session's view, created when new; evicts idle sessions beyond the cap.
+
+        ``bind``: a viser client id added to the view's clients in the same critical section,
+        so no other thread can evict the view between its lookup and the binding.
+        """
         with self._lock:
             view = self._sessions.get(session)
             if view is None:
                 view = self._sessions[session] = SessionView(check_session(session))
             self._sessions.move_to_end(session)
+            if bind is not None:
+                view.clients.add(bind)
             if len(self._sessions) > self._max_sessions:
                 for name in [n for n, v in self._sessions.items() if not v.clients]:
                     if len(self._sessions) <= self._max_sessions:
@@ -158,27 +183,25 @@ class HandViewer:
             return
         configure_client(client, self.layout)
         session = session_from_path(path)
+        hand = ClientHand(client, self.layout)
         if session is None:
             log.warning("viser client %s: no session in path %r", client.client_id, path)
             with self._lock:
-                self._hands[client.client_id] = (None, ClientHand(client, self.layout))
+                self._hands[client.client_id] = (None, hand)
             return
-        view = self._session(session)
-        hand = ClientHand(client, self.layout)
-        with view.lock:
-            with self._lock:
-                self._hands[client.client_id] = (session, hand)
-            view.clients.add(client.client_id)
+        view = self._session(session, bind=client.client_id)  # bound: never evicted
+        with view.lock:  # the newest state, then registered: _apply updates it from now on
             if view.frames:
                 hand.set_orientations(self.layout.joint_wxyz(view.q))
             hand.show_object(view.object_view)
+            with self._lock:
+                self._hands[client.client_id] = (session, hand)
 
     def _disconnect(self, client_id: int) -> None:
         with self._lock:
             session, _hand = self._hands.pop(client_id, (None, None))
             view = self._sessions.get(session) if session is not None else None
-        if view is not None:
-            with view.lock:
+            if view is not None:
                 view.clients.discard(client_id)
 
     def _hands_of(self, view: SessionView) -> list[ClientHand]:
@@ -207,21 +230,24 @@ class HandViewer:
 
         Raises:
             ParameterError: a bad session id, or q not 20 finite numbers.
+            ViewerError: the viewer is not running (before :meth:`start`, after :meth:`stop`).
         """
         values, t = check_posture(q, t)
-        view = self._session(check_session(session))
-        with view.lock:
-            view.received += 1
+        self._running_server()
+        self._session(check_session(session)).note_received()
         return self._apply(session, values, t)
 
     def offer_posture(self, session: str, q: Any, t: float | None = None) -> None:
         """Queue posture ``q`` for ``session`` without waiting, newest wins: a posture
-        still pending for that session is replaced (never applied). Validation as
-        :meth:`set_posture`."""
+        still pending for that session is replaced (never applied). Errors as
+        :meth:`set_posture`.
+
+        Safe on an event loop: it takes only locks that are never held during viser calls
+        (the session table, the ``received`` tally, the hand-off queue).
+        """
         values, t = check_posture(q, t)
-        view = self._session(check_session(session))
-        with view.lock:
-            view.received += 1
+        self._running_server()
+        self._session(check_session(session)).note_received()
         self._postures.offer(session, values, t)
 
     def flush(self, timeout: float = 2.0) -> bool:
@@ -243,14 +269,17 @@ class HandViewer:
             ParameterError: unknown label or bad session id.
         """
         label = check_label(label)
-        view = self._session(check_session(session))
-        with view.lock:
-            view.object_seq += 1
-            seq = view.object_seq
+        check_session(session)
+        with self._lock:
+            self._object_seq += 1
+            seq = self._object_seq
+            self._session(session).object_seq = seq
         shown = object_view(label, self.scale) if label is not None else None
+        view = self._session(session)  # looked up again: it may have been evicted meanwhile
         with view.lock:
-            if seq != view.object_seq:
+            if seq < view.object_seq:
                 return False
+            view.object_seq = max(view.object_seq, seq)
             for hand in self._hands_of(view):
                 hand.show_object(shown)
             view.object, view.object_view = label, shown
@@ -263,15 +292,19 @@ class HandViewer:
         check_session(session)
         with self._lock:
             view = self._sessions.get(session)
-        return (view or SessionView(session)).snapshot()
+        snapshot = (view or SessionView(session)).snapshot()
+        snapshot["clients"] = self.clients(session)  # only clients already sent the state
+        return snapshot
 
     def clients(self, session: str | None = None) -> int:
-        """Viser clients bound to ``session`` (None: all connected clients, bound or not)."""
+        """Viser clients showing ``session`` (None: all connected clients, bound or not).
+
+        A client counts once its hand was built and sent the session's newest state.
+        """
         with self._lock:
             if session is None:
                 return len(self._hands)
-            view = self._sessions.get(session)
-            return 0 if view is None else len(view.clients)
+            return len(self.client_ids(session))
 
     def wait_for_clients(self, session: str, count: int, timeout: float = 5.0) -> bool:
         """Poll until ``session`` has ``count`` clients; False on timeout (tests, benchmarks)."""
@@ -292,4 +325,4 @@ class HandViewer:
         """The viser client ids bound to ``session``."""
         with self._lock:
             view = self._sessions.get(session)
-            return [] if view is None else sorted(view.clients)
+            return [] if view is None else sorted(c for c in view.clients if c in self._hands)
