@@ -172,6 +172,9 @@ function fitBody(includeOriginals) {
   const body = { ...ctx.params(), grid: 200 };
   if (recording) body.recording_ids = [recording]; else body.label = grasp;
   body.include_originals = includeOriginals;
+  // a slider refit of a paused hand draws fingertips only: the joint-angle model is fitted
+  // (GET /api/models/{grasp}/joints) when the sliders rest and the hand takes the model
+  body.include_joints = includeOriginals || !studio.ready || studio.player.playing;
   return body;
 }
 
@@ -243,7 +246,7 @@ async function runFit(job) {
 
 /** How long the sliders must rest before a paused hand takes the refitted model [ms]. */
 const HAND_SETTLE_MS = 250;
-const hand = { timer: 0, resp: null };
+const hand = { timer: 0, resp: null, seq: 0 };
 
 /**
  * The plots redraw on every refit; the 3D hand takes the new model when the sliders rest
@@ -255,13 +258,33 @@ function scheduleHandUpdate(resp, now) {
   hand.resp = resp;
   clearTimeout(hand.timer);
   if (now || studio.player.playing) {
-    updatePlayerModel(resp);
+    updateHand(resp);
     return;
   }
   hand.timer = setTimeout(() => {
-    if (!fit.inFlight && fit.pending === null) updatePlayerModel(hand.resp);
+    if (!fit.inFlight && fit.pending === null) updateHand(hand.resp);
     else scheduleHandUpdate(hand.resp, false);
   }, HAND_SETTLE_MS);
+}
+
+/** The model's joint angles to the player, fetched first when the fit left them out. */
+async function updateHand(resp) {
+  const seq = ++hand.seq;
+  const plot = resp.plot;
+  if (!plot.joints) {
+    try {
+      const got = await api(
+        `/api/models/${encodeURIComponent(resp.label)}/joints?grid=${plot.grid.length}`,
+      );
+      plot.joints = got.joints;
+      plot.duration_s = got.duration_s;
+    } catch (exc) {
+      showError(exc, "3D hand");
+      return;
+    }
+    if (seq !== hand.seq) return; // a newer model is on its way to the hand
+  }
+  updatePlayerModel(resp);
 }
 
 function updatePlayerModel(resp) {

@@ -125,14 +125,19 @@ def test_page_loads_with_fifteen_plots_and_a_viewer(page, server):
 
 
 @pytest.mark.parametrize("c", [4, 13])
-def test_changing_the_cluster_count_redraws_with_that_many_centres(page, c):
+def test_changing_the_cluster_count_redraws_with_that_many_centres(page, server, c):
     default = centres_drawn(page)
     assert len(default) == 15 and len(set(default)) == 1 and default[0] != c
+    session = page.evaluate("window.studio.session")
+    hand = poll_viewer(server, session, lambda s: s["frames"] >= 1)
     before = set_range(page, "#c", c)
     wait_redraw(page, before, c)
     assert centres_drawn(page) == [c] * 15
     last = page.evaluate("window.studio.lastRedraw")
     assert last["centres"] == [c] * 5 and last["ms"] > 0
+    # once the slider rests, the paused hand takes the refitted model (its joints fetched)
+    later = poll_viewer(server, session, lambda s: s["frames"] > hand["frames"])
+    assert later["q"] != hand["q"]
     assert not page.errors, page.errors
 
 

@@ -73,6 +73,25 @@ def test_mean_centres_are_fitted_on_first_use_and_equal_each_demos_own_fit(demo_
         GraspPrimitive("x", PARAMS, combine="mean").centers_
 
 
+def test_a_lazy_joint_model_equals_the_one_fitted_at_once(demo_recs):
+    from studio.primitives.library import KinematicsCache
+    from studio.primitives.normalise import normalised_demo
+
+    demos = [r for r in demo_recs if r.label == "small_plane"]
+    cache = KinematicsCache()
+    pairs = [normalised_demo(r, cache, 33) for r in demos]
+    tips, q = np.stack([p[0] for p in pairs]), np.stack([p[1] for p in pairs])
+    eager = GraspPrimitive("small_plane", PARAMS).fit_arrays(tips, q)
+    lazy = GraspPrimitive("small_plane", PARAMS).fit_arrays(tips, q, lazy_joints=True)
+    assert eager.joints_fitted and not lazy.joints_fitted
+    assert "joint_rms_deg" not in lazy.summary(joints=False) and not lazy.joints_fitted
+    t = np.linspace(1, 33, 50)
+    np.testing.assert_allclose(lazy.fingertips(t), eager.fingertips(t), atol=1e-12)
+    np.testing.assert_allclose(lazy.joint_angles(t), eager.joint_angles(t), atol=1e-9)
+    assert lazy.joints_fitted
+    assert lazy.summary()["joint_rms_deg"] == pytest.approx(eager.summary()["joint_rms_deg"])
+
+
 def test_unfitted_and_bad_parameters():
     prim = GraspPrimitive("x", PARAMS)
     with pytest.raises(NotFittedError, match="not fitted"):

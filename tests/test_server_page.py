@@ -79,6 +79,25 @@ def test_fit_sends_joints_and_can_skip_originals(client):
     assert slim["plot"]["model"] == plot["model"]
 
 
+def test_a_slider_refit_can_leave_the_joint_model_for_later(client):
+    full = client.post("/api/fit", json={"label": "big_ball", "c": 5, "grid": 40}).json()
+    slim = client.post(
+        "/api/fit",
+        json={"label": "big_ball", "c": 5, "grid": 40, "include_joints": False},
+    ).json()
+    assert slim["plot"]["joints"] is None and "joint_rms_deg" not in slim["summary"]
+    assert slim["plot"]["model"] == full["plot"]["model"]
+    later = client.get("/api/models/big_ball/joints", params={"grid": 40})
+    assert later.status_code == 200, later.text
+    body = later.json()
+    np.testing.assert_allclose(body["joints"], full["plot"]["joints"], atol=1e-6)
+    assert body["joint_rms_deg"] == pytest.approx(full["summary"]["joint_rms_deg"], abs=1e-3)
+    assert body["duration_s"] == pytest.approx(full["plot"]["duration_s"])
+    missing = client.get("/api/models/nothing/joints")
+    assert missing.status_code == 404 and "big_ball" in missing.json()["error"]
+    assert client.get("/api/models/big_ball/joints", params={"grid": 1}).status_code == 422
+
+
 def test_fit_all_fills_the_library(client):
     r = client.post("/api/fit/all", json={"c": 5, "m": 2.2}, headers={"studio-session": "a"})
     assert r.status_code == 200, r.text

@@ -60,33 +60,47 @@ class GraspPrimitive:
     # ------------------------------------------------------------------ fitting
     def _check(self) -> None:
         if self.combine not in COMBINE_MODES:
-            raise ParameterError(f"unknown combine mode {self.combine!r}; valid: {choices(COMBINE_MODES)}")
+            raise ParameterError(
+                f"unknown combine mode {self.combine!r}; valid: {choices(COMBINE_MODES)}"
+            )
 
-    def fit_arrays(self, tips: np.ndarray, q: np.ndarray, durations=None) -> "GraspPrimitive":
+    def fit_arrays(
+        self, tips: np.ndarray, q: np.ndarray, durations=None, lazy_joints: bool = False
+    ) -> "GraspPrimitive":
         """Fit from normalised demonstrations.
 
         Args:
             tips: fingertips [m], shape (D, 5, N, 3).
             q: joint angles [rad], shape (D, N, 20).
             durations: each demonstration's duration [s], shape (D,), or None (1 s).
+            lazy_joints: fit the joint-angle model on first use (``joint_model_``,
+                ``joint_angles``) instead of now: a live refit that only draws fingertips
+                skips it. The models are the same either way.
         """
         self._check()
         tips = np.asarray(tips, dtype=float)
         q = np.asarray(q, dtype=float)
         if tips.ndim != 4 or tips.shape[1:] != (5, self.n_steps, 3):
-            raise ParameterError(f"fingertips must have shape (D, 5, {self.n_steps}, 3), got {tips.shape}")
+            raise ParameterError(
+                f"fingertips must have shape (D, 5, {self.n_steps}, 3), got {tips.shape}"
+            )
         n_demos = tips.shape[0]
         t = step_times(self.n_steps)
         t_pooled = np.tile(t, n_demos)
         pooled_tips = tips.transpose(1, 0, 2, 3).reshape(5, n_demos * self.n_steps, 3)
         finger_q = q[:, :, FINGER_JOINT_COLUMNS]  # (D, N, 5, 4)
         pooled_q = finger_q.transpose(2, 0, 1, 3).reshape(5, n_demos * self.n_steps, 4)
-        # fingertip and joint-angle problems in one batched clustering (same times, params)
-        self.fingertip_model_, self.joint_model_ = fit_jointly(
-            [TimeClusterModel(**self.model_params), TimeClusterModel(**self.model_params)],
-            t_pooled,
-            [pooled_tips, pooled_q],
-        )
+        if lazy_joints:
+            self.fingertip_model_ = TimeClusterModel(**self.model_params).fit(t_pooled, pooled_tips)
+            self._joint_problem = (t_pooled, pooled_q)
+            self._joint_model = None
+        else:  # fingertip and joint-angle problems in one batched clustering (same times, params)
+            self.fingertip_model_, self._joint_model = fit_jointly(
+                [TimeClusterModel(**self.model_params), TimeClusterModel(**self.model_params)],
+                t_pooled,
+                [pooled_tips, pooled_q],
+            )
+            self._joint_problem = None
         self._centers = None
         if self.combine == "pooled":
             self._demo_centers = self.fingertip_model_.output_centers_[None]
@@ -104,8 +118,33 @@ class GraspPrimitive:
             raise ParameterError(f"grasp {self.label!r}: no demonstrations to fit")
         pairs = [normalised_demo(r, kinematics_for_scale, self.n_steps) for r in demos]
         return self.fit_arrays(
-            np.stack([p[0] for p in pairs]), np.stack([p[1] for p in pairs]), [r.duration for r in demos]
+            np.stack([p[0] for p in pairs]),
+            np.stack([p[1] for p in pairs]),
+            [r.duration for r in demos],
         )
+
+    # ------------------------------------------------------------------ lazily fitted parts
+    @property
+    def joint_model_(self) -> TimeClusterModel:
+        """TimeClusterModel of each finger's joint angles, t in 1..N -> (5, ., 4) [rad]."""
+        problem = self.__dict__.get("_joint_problem")
+        if problem is not None:
+            self._joint_model = TimeClusterModel(**self.model_params).fit(*problem)
+            self._joint_problem = None
+        value = self.__dict__.get("_joint_model")
+        if value is None:
+            raise AttributeError(f"grasp primitive {self.label!r} is not fitted (joint_model_)")
+        return value
+
+    @joint_model_.setter
+    def joint_model_(self, value: TimeClusterModel) -> None:
+        self._joint_model = value
+        self._joint_problem = None
+
+    @property
+    def joints_fitted(self) -> bool:
+        """Whether the joint-angle model exists yet (see ``lazy_joints``)."""
+        return self.__dict__.get("_joint_model") is not None
 
     # ------------------------------------------------------------------ centre matrices
     @property
@@ -119,7 +158,9 @@ class GraspPrimitive:
         problem = self.__dict__.get("_per_demo_problem")
         if problem is not None:
             t, tips = problem
-            per_demo = TimeClusterModel(**self.model_params).fit(t, tips.reshape(-1, self.n_steps, 3))
+            per_demo = TimeClusterModel(**self.model_params).fit(
+                t, tips.reshape(-1, self.n_steps, 3)
+            )
             self._demo_centers = per_demo.output_centers_.reshape(tips.shape[0], 5, -1, 3)
             self._per_demo_problem = None
         value = self.__dict__.get("_demo_centers")
@@ -166,23 +207,29 @@ class GraspPrimitive:
         self._fitted()
         per_finger = self.joint_model_.predict(np.asarray(t, dtype=float))  # (5, n, 4)
         q = np.zeros((per_finger.shape[1], FINGER_JOINT_COLUMNS.size))
-        q[:, FINGER_JOINT_COLUMNS.ravel()] = per_finger.transpose(1, 0, 2).reshape(per_finger.shape[1], -1)
+        q[:, FINGER_JOINT_COLUMNS.ravel()] = per_finger.transpose(1, 0, 2).reshape(
+            per_finger.shape[1], -1
+        )
         return q
 
-    def summary(self) -> dict[str, Any]:
-        """Time centres and modelling error per finger (JSON-able)."""
+    def summary(self, joints: bool = True) -> dict[str, Any]:
+        """Time centres and modelling error per finger (JSON-able); ``joints=False`` leaves
+        out the joint-angle errors (and does not fit a lazy joint model)."""
         self._fitted()
         m = self.fingertip_model_
-        return {
+        out = {
             "label": self.label,
             "demonstrations": self.n_demos_,
             "time_centers": np.round(m.time_centers_, 4).tolist(),
-            "fingertip_rms_mm": dict(zip(FINGERS, (np.asarray(m.modelling_error_) * 1e3).round(4).tolist())),
-            "joint_rms_deg": dict(
-                zip(FINGERS, np.degrees(np.asarray(self.joint_model_.modelling_error_)).round(4).tolist())
+            "fingertip_rms_mm": dict(
+                zip(FINGERS, (np.asarray(m.modelling_error_) * 1e3).round(4).tolist())
             ),
             "converged": bool(np.all(m.converged_)),
         }
+        if joints:
+            errors = np.degrees(np.asarray(self.joint_model_.modelling_error_)).round(4)
+            out["joint_rms_deg"] = dict(zip(FINGERS, errors.tolist()))
+        return out
 
     # ------------------------------------------------------------------ serialisation
     def to_dict(self) -> dict[str, Any]:

@@ -13,7 +13,7 @@ import time
 from typing import Annotated, Any
 
 import numpy as np
-from fastapi import APIRouter, File, UploadFile
+from fastapi import APIRouter, File, Query, UploadFile
 from fastapi.responses import JSONResponse, Response
 
 from studio.errors import FormatError, ParameterError, choices
@@ -28,6 +28,7 @@ from studio.server.schemas import (
     FitAllResponse,
     FitRequest,
     FitResponse,
+    JointTrajectory,
     ModelList,
     PlotData,
 )
@@ -63,7 +64,9 @@ def _rounded(a: np.ndarray) -> list:
     return np.round(np.asarray(a, dtype=float), PLOT_DECIMALS).tolist()
 
 
-def _plot_data(prim: GraspPrimitive, tips: np.ndarray | None, n_grid: int) -> PlotData:
+def _plot_data(
+    prim: GraspPrimitive, tips: np.ndarray | None, n_grid: int, joints: bool = True
+) -> PlotData:
     grid = np.linspace(1.0, float(prim.n_steps), n_grid)
     return PlotData(
         fingers=list(FINGERS),
@@ -73,7 +76,7 @@ def _plot_data(prim: GraspPrimitive, tips: np.ndarray | None, n_grid: int) -> Pl
         grid=grid.tolist(),
         model=_rounded(prim.fingertips(grid)),
         time_centers=np.asarray(prim.fingertip_model_.time_centers_).tolist(),
-        joints=_rounded(prim.joint_angles(grid)),
+        joints=_rounded(prim.joint_angles(grid)) if joints else None,
         duration_s=float(prim.duration_),
     )
 
@@ -85,13 +88,16 @@ def _fit_one(
     params: dict[str, Any],
     combine: str,
     n_steps: int,
+    lazy_joints: bool = False,
 ) -> tuple[GraspPrimitive, np.ndarray]:
     """A primitive fitted on the cached normalised demonstrations ``ids`` (no kinematics)."""
     pairs = [state.store.normalised(i, n_steps) for i in ids]
     tips = np.stack([p[0] for p in pairs])
     q = np.stack([p[1] for p in pairs])
     durations = [state.store.get(i).duration for i in ids]
-    prim = GraspPrimitive(label, params, combine, n_steps).fit_arrays(tips, q, durations)
+    prim = GraspPrimitive(label, params, combine, n_steps).fit_arrays(
+        tips, q, durations, lazy_joints=lazy_joints
+    )
     return prim, tips
 
 
@@ -124,14 +130,17 @@ def _store(
 def fit(req: FitRequest, state: State, session: Session) -> Response:
     label, ids = _demo_ids(req, state)
     params = req.model_params()
-    prim, tips = _fit_one(state, label, ids, params, req.combine, req.n_steps)
+    lazy = not req.include_joints
+    prim, tips = _fit_one(state, label, ids, params, req.combine, req.n_steps, lazy_joints=lazy)
     lib, reset = _store(state, session, [prim], params, req.combine, req.n_steps)
     state.events.publish("model_fitted", session=session, grasp=label)
     body = FitResponse(
         label=label,
         recording_ids=ids,
-        summary=prim.summary(),
-        plot=_plot_data(prim, tips if req.include_originals else None, req.grid),
+        summary=prim.summary(joints=req.include_joints),
+        plot=_plot_data(
+            prim, tips if req.include_originals else None, req.grid, joints=req.include_joints
+        ),
         library_reset=reset,
         library=lib.labels,
     )
@@ -214,6 +223,30 @@ def import_models(
     state.sessions.set(session, lib)
     state.events.publish("library_imported", session=session, grasps=lib.labels)
     return list_models(state, session)
+
+
+@router.get(
+    "/api/models/{grasp}/joints",
+    response_model=JointTrajectory,
+    summary="a grasp model's joint angles on a grid (for the 3D hand)",
+)
+def model_joints(
+    grasp: str,
+    state: State,
+    session: Session,
+    grid: Annotated[int, Query(ge=2, le=2000, description="points from 1 to N")] = 200,
+) -> JointTrajectory:
+    """Fits the joint-angle model first when the fit left it for later (include_joints false)."""
+    prim = primitive_of(state.sessions.get(session), grasp)
+    times = np.linspace(1.0, float(prim.n_steps), grid)
+    summary = prim.summary(joints=True)
+    return JointTrajectory(
+        grasp=grasp,
+        grid=times.tolist(),
+        joints=_rounded(prim.joint_angles(times)),
+        duration_s=float(prim.duration_),
+        joint_rms_deg=summary["joint_rms_deg"],
+    )
 
 
 @router.get("/api/models/{grasp}", summary="one grasp model: summary and centre matrix")

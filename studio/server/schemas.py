@@ -103,6 +103,11 @@ class FitRequest(ModelParameters):
     include_originals: bool = Field(
         True, description="send the normalised originals (false on a refit of the same grasp)"
     )
+    include_joints: bool = Field(
+        True,
+        description="fit and send the joint-angle model now (false: fitted when first needed, "
+        "e.g. by GET /api/models/{grasp}/joints; a live slider refit skips it)",
+    )
 
     @model_validator(mode="after")
     def _check_source(self) -> FitRequest:
@@ -129,8 +134,20 @@ class PlotData(BaseModel):
         description="model fingertips on the grid [m], (5, G, 3)"
     )
     time_centers: list[list[float]] = Field(description="time centres per finger, (5, c)")
-    joints: list[list[float]] = Field(description="model joint angles on the grid [rad], (G, 20)")
+    joints: list[list[float]] | None = Field(
+        description="model joint angles on the grid [rad], (G, 20); null when not asked for"
+    )
     duration_s: float = Field(description="real duration the normalised time 1..N spans [s]")
+
+
+class JointTrajectory(BaseModel):
+    """``GET /api/models/{grasp}/joints``: the joint-angle model on a grid, for the 3D hand."""
+
+    grasp: str
+    grid: list[float] = Field(description="normalised time 1..N, (G,)")
+    joints: list[list[float]] = Field(description="joint angles [rad], (G, 20)")
+    duration_s: float = Field(description="real duration the normalised time 1..N spans [s]")
+    joint_rms_deg: dict[str, float] = Field(description="modelling error per finger [deg]")
 
 
 class FitAllResponse(BaseModel):
