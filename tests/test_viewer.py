@@ -267,7 +267,7 @@ def test_session_from_path():
     assert session_from_path("/studio/bad!id") is None
     assert session_from_path("/studio/" + "x" * 65) is None
     assert session_from_path("/elsewhere") is None
-    from studio.server.state import DEFAULT_SESSION as SERVER_DEFAULT
+    from studio.server.deps import DEFAULT_SESSION as SERVER_DEFAULT
 
     assert DEFAULT_SESSION == SERVER_DEFAULT
 

@@ -2,17 +2,14 @@
 
 from __future__ import annotations
 
-import re
 from typing import Annotated
 
 from fastapi import Cookie, Depends, Header, Request
 
-from studio.errors import ParameterError
-from studio.primitives import GraspLibrary
-from studio.server.state import DEFAULT_SESSION, StudioState
+from studio.server.state import StudioState
+from studio.session_ids import DEFAULT_SESSION, check_session
 
 SESSION_HEADER = "studio-session"
-_SESSION_RE = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 
 
 def get_state(request: Request) -> StudioState:
@@ -30,17 +27,8 @@ def get_session(
     Raises:
         ParameterError: an id that is not 1-64 letters, digits, ``_`` or ``-``.
     """
-    session = header or cookie or DEFAULT_SESSION
-    if not _SESSION_RE.match(session):
-        raise ParameterError(
-            f"{SESSION_HEADER} must be 1-64 letters, digits, '_' or '-', got {session[:80]!r}"
-        )
-    return session
+    return check_session(header or cookie or DEFAULT_SESSION, SESSION_HEADER)
 
 
 State = Annotated[StudioState, Depends(get_state)]
 Session = Annotated[str, Depends(get_session)]
-
-
-def session_library(state: StudioState, session: str) -> GraspLibrary:
-    return state.sessions.get(session)

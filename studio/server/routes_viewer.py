@@ -38,7 +38,8 @@ from pydantic import BaseModel, Field
 from studio.errors import StudioError
 from studio.server.app import Extension
 from studio.server.deps import SESSION_HEADER, Session, State
-from studio.server.state import DEFAULT_SESSION, StudioState
+from studio.server.state import StudioState
+from studio.session_ids import DEFAULT_SESSION
 from studio.viewer import HandViewer
 from studio.viewer.objects import check_label
 from studio.viewer.sessions import valid_session

@@ -25,7 +25,6 @@ from studio.recordings.dataset import load_dataset
 from studio.recordings.recording import Recording
 from studio.server.errors import NotFoundError
 
-DEFAULT_SESSION = "shared"
 MAX_SESSIONS = 64
 
 Listener = Callable[[str, dict[str, Any]], None]

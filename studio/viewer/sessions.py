@@ -1,7 +1,7 @@
 """Viewer sessions: which viser clients show which browser tab's hand, and its newest state.
 
-A session id is the page's ``studio-session`` (1-64 of ``[A-Za-z0-9_-]``, the rule of
-:mod:`studio.server.deps`); a viser client names it in its websocket path
+A session id is the page's ``studio-session`` (the rule of :mod:`studio.session_ids`); a
+viser client names it in its websocket path
 ``/studio/<session>``. A client without a path belongs to :data:`DEFAULT_SESSION`.
 
 Units: ``q`` joint angles [rad], shape (20,) in :data:`studio.hand.joints.JOINT_NAMES`
@@ -10,7 +10,6 @@ order; ``t`` the page's playback abscissa (recorded as sent).
 
 from __future__ import annotations
 
-import re
 import threading
 from dataclasses import dataclass, field
 from typing import Any
@@ -19,25 +18,12 @@ import numpy as np
 
 from studio.errors import ParameterError
 from studio.hand.joints import N_JOINTS
+from studio.session_ids import DEFAULT_SESSION, check_session, valid_session
 
-DEFAULT_SESSION = "shared"
-"""The session of clients that name none (the server's shared library, state.py)."""
-SESSION_RE = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
+__all__ = ["DEFAULT_SESSION", "check_session", "valid_session"]  # re-exported for the viewer
+
 PATH_PREFIX = "/studio/"
 """Websocket path prefix of a viser client bound to a session: ``/studio/<session>``."""
-
-
-def valid_session(session: object) -> bool:
-    """True for a well-formed session id (1-64 letters, digits, ``_`` or ``-``)."""
-    return isinstance(session, str) and SESSION_RE.match(session) is not None
-
-
-def check_session(session: object) -> str:
-    """The session id itself, or ParameterError naming the rule."""
-    if not valid_session(session):
-        shown = repr(session)[:80]
-        raise ParameterError(f"session must be 1-64 letters, digits, '_' or '-'; got {shown}")
-    return str(session)
 
 
 def session_from_path(path: str | None) -> str | None:
