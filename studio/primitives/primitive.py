@@ -124,17 +124,25 @@ class GraspPrimitive:
         )
 
     # ------------------------------------------------------------------ lazily fitted parts
+    def _lazy(self, value_key: str, problem_key: str, fit, name: str):
+        """The attribute ``value_key``, first fitted from ``problem_key``'s arguments when
+        ``fit_arrays`` left it for later (AttributeError when never fitted)."""
+        problem = self.__dict__.get(problem_key)
+        if problem is not None:
+            setattr(self, value_key, fit(*problem))
+            setattr(self, problem_key, None)
+        value = self.__dict__.get(value_key)
+        if value is None:
+            raise AttributeError(f"grasp primitive {self.label!r} is not fitted ({name})")
+        return value
+
     @property
     def joint_model_(self) -> TimeClusterModel:
         """TimeClusterModel of each finger's joint angles, t in 1..N -> (5, ., 4) [rad]."""
-        problem = self.__dict__.get("_joint_problem")
-        if problem is not None:
-            self._joint_model = TimeClusterModel(**self.model_params).fit(*problem)
-            self._joint_problem = None
-        value = self.__dict__.get("_joint_model")
-        if value is None:
-            raise AttributeError(f"grasp primitive {self.label!r} is not fitted (joint_model_)")
-        return value
+        return self._lazy("_joint_model", "_joint_problem", self._fit_joints, "joint_model_")
+
+    def _fit_joints(self, t_pooled: np.ndarray, pooled_q: np.ndarray) -> TimeClusterModel:
+        return TimeClusterModel(**self.model_params).fit(t_pooled, pooled_q)
 
     @joint_model_.setter
     def joint_model_(self, value: TimeClusterModel) -> None:
@@ -155,18 +163,11 @@ class GraspPrimitive:
         spaces (one vectorised fit) the first time this or ``centers_`` is read, not in
         ``fit``: a live refit that only draws the model stays fast. Deterministic either way.
         """
-        problem = self.__dict__.get("_per_demo_problem")
-        if problem is not None:
-            t, tips = problem
-            per_demo = TimeClusterModel(**self.model_params).fit(
-                t, tips.reshape(-1, self.n_steps, 3)
-            )
-            self._demo_centers = per_demo.output_centers_.reshape(tips.shape[0], 5, -1, 3)
-            self._per_demo_problem = None
-        value = self.__dict__.get("_demo_centers")
-        if value is None:
-            raise AttributeError(f"grasp primitive {self.label!r} is not fitted (demo_centers_)")
-        return value
+        return self._lazy("_demo_centers", "_per_demo_problem", self._fit_demos, "demo_centers_")
+
+    def _fit_demos(self, t: np.ndarray, tips: np.ndarray) -> np.ndarray:
+        per_demo = TimeClusterModel(**self.model_params).fit(t, tips.reshape(-1, self.n_steps, 3))
+        return per_demo.output_centers_.reshape(tips.shape[0], 5, -1, 3)
 
     @demo_centers_.setter
     def demo_centers_(self, value: np.ndarray) -> None:
@@ -228,7 +229,7 @@ class GraspPrimitive:
         }
         if joints:
             errors = np.degrees(np.asarray(self.joint_model_.modelling_error_)).round(4)
-            out["joint_rms_deg"] = dict(zip(FINGERS, errors.tolist()))
+            out["joint_rms_deg"] = dict(zip(FINGERS, errors.tolist(), strict=True))
         return out
 
     # ------------------------------------------------------------------ serialisation
