@@ -15,24 +15,25 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import tempfile
 import time
-import urllib.request
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from live_server import (
-    MOVE_SLIDER,
+from live_server import (  # noqa: E402
     REPO,
     browser_missing_reason,
     chromium,
     copy_dataset,
+    move_slider,
     studio_server,
-)  # noqa: E402
+    viewer_state,
+    wait_redraw,
+    wait_viewer_client,
+)
 
 
 def percentile(values, q) -> float:
@@ -46,25 +47,11 @@ def slider_latency(page, moves: int) -> list[float]:
         c = values[k % len(values)]
         if page.evaluate("window.studio.lastRedraw && window.studio.lastRedraw.c") == c:
             c += 1
-        before = page.evaluate("window.studio.redraws")
-        page.eval_on_selector(
-            "#c",
-            MOVE_SLIDER,
-            c,
-        )
-        page.wait_for_function(
-            f"window.studio.redraws > {before} && window.studio.lastRedraw.c === {c}",
-            timeout=20_000,
-        )
+        before = move_slider(page, "#c", c)
+        wait_redraw(page, before, c, timeout_ms=20_000)
         times.append(page.evaluate("window.studio.lastRedraw.ms"))
         page.wait_for_timeout(30)  # a user does not move the slider in the same frame
     return times
-
-
-def viewer_state(url: str, session: str) -> dict:
-    req = urllib.request.Request(url + "/api/viewer/state", headers={"studio-session": session})
-    with urllib.request.urlopen(req, timeout=5) as resp:
-        return json.loads(resp.read())
 
 
 COUNT_RAF = """() => new Promise(resolve => {
@@ -86,11 +73,7 @@ def playback(page, url: str, seconds: float) -> dict:
     page.reload()  # the viser iframe's socket opens again, now with the counter attached
     page.wait_for_function("window.studio && window.studio.ready === true", timeout=30_000)
     session = page.evaluate("window.studio.session")
-    page.wait_for_function(
-        "fetch('/api/viewer', {headers: {'studio-session': window.studio.session}})"
-        ".then(r => r.json()).then(j => j.clients >= 1)",
-        timeout=30_000,
-    )
+    wait_viewer_client(page)
     page.select_option("#speed", "1")
     # long playback: loop the model by scrubbing back whenever it reaches the end
     server0 = viewer_state(url, session)

@@ -9,10 +9,12 @@ from a download by Playwright. Without it a test skips with the reason, except w
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import shutil
 import threading
 import time
+import urllib.request
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
@@ -133,3 +135,35 @@ def copy_dataset(source: Path, dest: Path) -> Path:
     """A writable copy of a dataset folder (uploads from the page land in it)."""
     shutil.copytree(source, dest)
     return dest
+
+
+# ----------------------------------------------------------------------------- page helpers
+def move_slider(pg, selector: str, value: float) -> int:
+    """Move a range input like a user (value + input event); the redraw count before it."""
+    before = pg.evaluate("window.studio.redraws")
+    pg.eval_on_selector(selector, MOVE_SLIDER, value)
+    return before
+
+
+def wait_redraw(pg, after: int, c: int | None = None, timeout_ms: int = 15_000) -> None:
+    """Wait for a redraw after the ``after``-th (one drawn with ``c`` centres when given)."""
+    cond = f"window.studio.redraws > {after}"
+    if c is not None:
+        cond += f" && window.studio.lastRedraw && window.studio.lastRedraw.c === {c}"
+    pg.wait_for_function(cond, timeout=timeout_ms)
+
+
+def wait_viewer_client(pg) -> None:
+    """Wait until the page's session has a viser client (its iframe connected)."""
+    pg.wait_for_function(
+        "fetch('/api/viewer', {headers: {'studio-session': window.studio.session}})"
+        ".then(r => r.json()).then(j => j.clients >= 1)",
+        timeout=30_000,
+    )
+
+
+def viewer_state(url: str, session: str) -> dict:
+    """``GET /api/viewer/state`` of a session on the server at ``url``."""
+    req = urllib.request.Request(url + "/api/viewer/state", headers={"studio-session": session})
+    with urllib.request.urlopen(req, timeout=5) as resp:
+        return json.loads(resp.read())

@@ -11,18 +11,20 @@ from __future__ import annotations
 
 import json
 import time
-import urllib.request
 
 import numpy as np
 import pytest
 from live_server import (
     ARTIFACTS,
-    MOVE_SLIDER,
     REPO,
     chromium,
     copy_dataset,
+    move_slider,
     require_browser,
     studio_server,
+    viewer_state,
+    wait_redraw,
+    wait_viewer_client,
 )
 
 DEMO = REPO / "sessions" / "demo"
@@ -58,19 +60,11 @@ def page(browser, server):
     context.close()
 
 
-def viewer_state(server, session: str) -> dict:
-    req = urllib.request.Request(
-        server.url + "/api/viewer/state", headers={"studio-session": session}
-    )
-    with urllib.request.urlopen(req, timeout=5) as resp:
-        return json.loads(resp.read())
-
-
 def poll_viewer(server, session: str, condition, timeout: float = 20.0) -> dict:
     """The session's viewer state once ``condition(state)`` holds (AssertionError on timeout)."""
     deadline = time.monotonic() + timeout
     while True:
-        state = viewer_state(server, session)
+        state = viewer_state(server.url, session)
         if condition(state):
             return state
         if time.monotonic() > deadline:
@@ -78,34 +72,8 @@ def poll_viewer(server, session: str, condition, timeout: float = 20.0) -> dict:
         time.sleep(0.05)
 
 
-def wait_viewer_client(pg) -> None:
-    pg.wait_for_function(
-        "fetch('/api/viewer', {headers: {'studio-session': window.studio.session}})"
-        ".then(r => r.json()).then(j => j.clients >= 1)",
-        timeout=30_000,
-    )
-
-
 def centres_drawn(pg) -> list[int]:
     return pg.eval_on_selector_all(".plot", "els => els.map(e => Number(e.dataset.centres))")
-
-
-def set_range(pg, selector: str, value: float) -> int:
-    """Move a slider like a user (value + input event); returns the redraw count before."""
-    before = pg.evaluate("window.studio.redraws")
-    pg.eval_on_selector(
-        selector,
-        MOVE_SLIDER,
-        value,
-    )
-    return before
-
-
-def wait_redraw(pg, after: int, c: int | None = None) -> None:
-    cond = f"window.studio.redraws > {after}"
-    if c is not None:
-        cond += f" && window.studio.lastRedraw && window.studio.lastRedraw.c === {c}"
-    pg.wait_for_function(cond, timeout=15_000)
 
 
 def test_page_loads_with_fifteen_plots_and_a_viewer(page, server):
@@ -130,7 +98,7 @@ def test_changing_the_cluster_count_redraws_with_that_many_centres(page, server,
     assert len(default) == 15 and len(set(default)) == 1 and default[0] != c
     session = page.evaluate("window.studio.session")
     hand = poll_viewer(server, session, lambda s: s["frames"] >= 1)
-    before = set_range(page, "#c", c)
+    before = move_slider(page, "#c", c)
     wait_redraw(page, before, c)
     assert centres_drawn(page) == [c] * 15
     last = page.evaluate("window.studio.lastRedraw")
@@ -213,7 +181,7 @@ def test_two_tabs_keep_their_own_state(browser, server):
     # b's own first posture (its model at the cursor) must have landed before we compare
     b_hand = poll_viewer(server, sb, lambda s: s["frames"] >= 1)
 
-    before = set_range(a, "#c", 7)
+    before = move_slider(a, "#c", 7)
     wait_redraw(a, before, 7)
     a_frames = a.evaluate("window.studio.player.frames")
     a.locator("#play-forward").click()
@@ -224,7 +192,7 @@ def test_two_tabs_keep_their_own_state(browser, server):
     assert centres_drawn(a) == [7] * 15
     assert centres_drawn(b) == b_centres != [7] * 15
     assert b.locator("#c").input_value() != "7"
-    b_after = viewer_state(server, sb)
+    b_after = viewer_state(server.url, sb)
     assert b_after["frames"] == b_hand["frames"] and b_after["q"] == b_hand["q"]
     context.close()
 
@@ -293,7 +261,7 @@ def test_replay_shows_the_moments_of_contact_and_plays_in_3d(page, server):
     assert all(" s" in text for _, text in hits)
     assert page.evaluate("window.studio.player.mode") == "replay"
     wait_viewer_client(page)
-    before = viewer_state(server, session)
+    before = viewer_state(server.url, session)
     frames = page.evaluate("window.studio.player.frames")
     page.locator("#play-forward").click()
     page.wait_for_function(f"window.studio.player.frames >= {frames + 6}", timeout=20_000)
@@ -309,7 +277,7 @@ def test_replay_shows_the_moments_of_contact_and_plays_in_3d(page, server):
 
 def test_a_session_is_saved_and_loaded_from_the_page(page, server):
     sessions_dir = server.app.state.studio.sessions_dir
-    before = set_range(page, "#c", 7)
+    before = move_slider(page, "#c", 7)
     wait_redraw(page, before, 7)
     open_tab(page, "session")
     name = f"browser-{int(time.time() * 1000)}"
@@ -320,7 +288,7 @@ def test_a_session_is_saved_and_loaded_from_the_page(page, server):
     assert saved["parameters"]["c"] == 7
     assert saved["library"]["params"]["model"]["n_clusters"] == 7
 
-    before = set_range(page, "#c", 12)
+    before = move_slider(page, "#c", 12)
     wait_redraw(page, before, 12)
     before = page.evaluate("window.studio.redraws")
     page.fill("#session-name", name)
