@@ -16,6 +16,7 @@ from studio.server.saved_sessions import (
     list_sessions,
     read_session,
     save_session,
+    session_names,
     session_path,
 )
 from studio.server.schemas import _Strict
@@ -58,8 +59,7 @@ def save(req: SaveRequest, state: State, session: Session) -> dict[str, Any]:
 def _read(state, name: str):
     path = session_path(state.sessions_dir, check_name(name))
     if not path.is_file():
-        names = [s.name for s in list_sessions(state.sessions_dir)[0]]
-        raise NotFoundError("session", name, names)
+        raise NotFoundError("session", name, session_names(state.sessions_dir))
     return read_session(path)
 
 

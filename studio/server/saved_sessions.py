@@ -191,6 +191,11 @@ def read_session(path: Path) -> SavedSession:
     return saved
 
 
+def session_names(folder: Path) -> list[str]:
+    """Names of the session files in ``folder`` (without reading them), sorted."""
+    return sorted(p.name[: -len(SUFFIX)] for p in Path(folder).glob(f"*{SUFFIX}"))
+
+
 def list_sessions(folder: Path) -> tuple[list[SavedSession], dict[str, str]]:
     """The readable sessions of ``folder`` (newest first) and the unreadable ones' errors."""
     sessions, errors = [], {}
