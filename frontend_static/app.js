@@ -482,7 +482,7 @@ async function loadRecordingSource() {
   try {
     let rec = cachedRecording(id);
     if (!rec) {
-      rec = await api(`/api/recordings/${encodeURIComponent(id)}`);
+      rec = await api(`/api/recordings/${encodeURIComponent(id)}?fingertips=false`);
       cacheRecording(id, rec);
     }
     if (ctx.focusRecording().id !== id) return; // the selection moved on meanwhile

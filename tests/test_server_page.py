@@ -79,6 +79,16 @@ def test_fit_sends_joints_and_can_skip_originals(client):
     assert slim["plot"]["model"] == plot["model"]
 
 
+def test_a_recording_can_be_fetched_without_its_fingertips(client):
+    rec_id = client.get("/api/recordings").json()["recordings"][0]["id"]
+    full = client.get(f"/api/recordings/{rec_id}").json()
+    slim = client.get(f"/api/recordings/{rec_id}", params={"fingertips": "false"}).json()
+    assert np.asarray(full["fingertips"]).shape == (5, full["samples"], 3)
+    assert slim["fingertips"] is None and slim["q"] == full["q"] and slim["t"] == full["t"]
+    bad = client.get(f"/api/recordings/{rec_id}", params={"fingertips": "maybe"})
+    assert bad.status_code == 422 and "fingertips" in bad.json()["error"]
+
+
 def test_a_slider_refit_can_leave_the_joint_model_for_later(client):
     full = client.post("/api/fit", json={"label": "big_ball", "c": 5, "grid": 40}).json()
     slim = client.post(

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, File, Form, UploadFile
+from fastapi import APIRouter, File, Form, Query, UploadFile
 from starlette.datastructures import UploadFile as StarletteUpload
 
 from studio.errors import ParameterError
@@ -39,9 +39,15 @@ def list_recordings(state: State) -> RecordingList:
 
 
 @router.get("/{rec_id}", response_model=RecordingDetail, summary="one recording with its arrays")
-def get_recording(rec_id: str, state: State) -> RecordingDetail:
+def get_recording(
+    rec_id: str,
+    state: State,
+    fingertips: Annotated[
+        bool, Query(description="include the fingertips (the 3D player needs only t and q)")
+    ] = True,
+) -> RecordingDetail:
     rec = state.store.get(rec_id)
-    tips = state.store.fingertips(rec_id)
+    tips = state.store.fingertips(rec_id).tolist() if fingertips else None
     return RecordingDetail(
         **info(rec_id, rec).model_dump(),
         source=rec.source,
@@ -49,7 +55,7 @@ def get_recording(rec_id: str, state: State) -> RecordingDetail:
         q=rec.joint_angles().tolist(),
         joint_names=list(JOINT_NAMES),
         fingers=list(FINGERS),
-        fingertips=tips.tolist(),
+        fingertips=tips,
     )
 
 

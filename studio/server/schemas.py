@@ -42,7 +42,9 @@ class RecordingDetail(RecordingInfo):
     q: list[list[float]] = Field(description="joint angles [rad], (n, 20)")
     joint_names: list[str]
     fingers: list[str]
-    fingertips: list[list[list[float]]] = Field(description="fingertip positions [m], (5, n, 3)")
+    fingertips: list[list[list[float]]] | None = Field(
+        description="fingertip positions [m], (5, n, 3); null with ?fingertips=false"
+    )
 
 
 class RecordingList(BaseModel):
