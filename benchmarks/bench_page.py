@@ -3,7 +3,9 @@
 1. Slider to redrawn plots: the cluster count slider is moved like a user (a new value and
    an ``input`` event), and the page measures from that event to the paint of the refitted
    plots (``window.studio.lastRedraw.ms``: the POST /api/fit round trip, the JSON, the 15
-   Bokeh subplots and two animation frames). Printed: median, 95th percentile, max.
+   Bokeh subplots and two animation frames). Printed: median, 95th percentile, max, and the
+   cores Chromium's GPU process used meanwhile (the 3D viewer's cost, on a machine without a
+   GPU). The moves start right after the page is ready, while the viewer is still loading.
 2. 3D playback: the model plays forward at 1x for a few seconds; printed are the frames per
    second the page drew and sent, the postures per second the server applied to the viser
    hand, the frames per second the viser client rendered (counted inside its iframe), and how
@@ -15,6 +17,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import tempfile
 import time
@@ -34,6 +37,30 @@ from live_server import (  # noqa: E402
     wait_redraw,
     wait_viewer_client,
 )
+
+
+def gpu_process_seconds() -> float | None:
+    """CPU time [s] used so far by Chromium's GPU processes (Linux /proc), None elsewhere.
+
+    With no GPU this process composites the page and runs the 3D viewer's software WebGL, so
+    it is where a costly viewer shows up while the plots are redrawn.
+    """
+    proc = Path("/proc")
+    if not proc.is_dir():
+        return None
+    tick = os.sysconf("SC_CLK_TCK")
+    total = 0.0
+    for entry in proc.iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            if b"--type=gpu-process" not in (entry / "cmdline").read_bytes():
+                continue
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        total += (int(fields[11]) + int(fields[12])) / tick  # utime + stime
+    return total
 
 
 def percentile(values, q) -> float:
@@ -131,12 +158,19 @@ def main() -> int:
             page.goto(live.url + "/")
             page.wait_for_function("window.studio && window.studio.ready === true", timeout=30_000)
             slider_latency(page, 5)  # warm-up
+            gpu0, t0 = gpu_process_seconds(), time.perf_counter()
             times = slider_latency(page, args.moves)
+            gpu1, elapsed = gpu_process_seconds(), time.perf_counter() - t0
             print(f"slider -> redrawn plots, {len(times)} moves of the cluster count (ms):")
             print(
                 f"  median {percentile(times, 50):.1f}  p95 {percentile(times, 95):.1f}  "
                 f"max {max(times):.1f}   (budget: p95 <= 150)"
             )
+            if gpu0 is not None and gpu1 is not None:
+                print(
+                    f"  Chromium's GPU process (compositing, the viewer's WebGL) meanwhile: "
+                    f"{(gpu1 - gpu0) / elapsed:.2f} cores"
+                )
             play = playback(page, live.url, args.play_seconds)
             print(f"3D playback, model forward at 1x for {play['seconds']:.1f} s:")
             print(f"  page frames drawn and sent     {play['page_fps']:.1f} /s")

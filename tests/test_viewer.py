@@ -233,7 +233,13 @@ def test_connecting_client_gets_theme_panel_and_camera(viewer):
     collapsed = by_type["GuiSetPanelCollapsedMessage"][-1]
     assert collapsed["uuid"] == "viser-control-panel" and collapsed["collapsed"] is True
     assert {"uuid": "webgl-software-rendering", "type": "RemoveNotificationMessage"} in messages
-    assert by_type["BackgroundImageMessage"] and by_type["EnvironmentMapMessage"]
+    assert by_type["BackgroundImageMessage"]
+    # lighting cheap on software WebGL: no HDR environment, no shadow passes, a sky light
+    assert by_type["EnvironmentMapMessage"][-1]["hdri_data"] is None
+    lights = by_type["EnableLightsMessage"][-1]
+    assert lights["enabled"] is True and lights["cast_shadow"] is False
+    (sky,) = by_type["HemisphereLightMessage"]
+    assert sky["props"]["intensity"] > 0
     (grid,) = [m for m in by_type["GridMessage"] if m["name"] == "/floor"]
     assert grid["props"]["width"] <= 0.4
 

@@ -14,9 +14,17 @@ the way. viser 1.1.1 has no call that hides it, so per client:
 * the camera frames the hand (open to closed) for the client's own aspect ratio
   (:func:`studio.viewer.framing.frame_hand`).
 
-The shared server scene gets a light background, softer environment light (the skin keeps
-its contrast), a small faint grid below the wrist and the initial camera (also viser's
-"Reset View"), framed for the page's ~380 x 260 px iframe.
+The shared server scene gets a light background, a small faint grid below the wrist and the
+initial camera (also viser's "Reset View"), framed for the page's ~380 x 260 px iframe.
+
+Lighting is chosen to be cheap where there is no GPU (software WebGL: SwiftShader, llvmpipe;
+VMs and remote desktops), where the viewer shares two cores with the page's plots and the
+server: viser's default lights without their cascaded shadows (three 1024 x 1024 depth passes
+per frame) and a hemisphere light instead of an HDR environment map (whose prefiltering took
+both cores for about 5 s after each page load). Measured with Debian's Chromium on 2 cores:
+the viewer's start-up went from ~6 s of both cores to ~1 s of one, an idle frame (viser
+redraws once a second) from ~130 to ~50 ms of CPU, and the page's slider-to-plot p95 from
+157-222 to 90-107 ms (``benchmarks/bench_page.py``).
 """
 
 from __future__ import annotations
@@ -52,13 +60,13 @@ GRID = {
     "section_size": 0.08,
     "cell_color": (214, 219, 226),
     "section_color": (190, 197, 207),
-    "shadow_opacity": 0.18,
 }
-"""The floor grid: 32 cm square, faint lines, catching the hand's shadow."""
+"""The floor grid: 32 cm square, faint lines."""
 FLOOR_Z = -0.06
 """Height of the floor grid [m] (below the wrist and every placed object)."""
-ENVIRONMENT_INTENSITY = 0.55
-"""Strength of viser's default ("city") environment light; at 1 it washes the skin out."""
+SKY_LIGHT = {"sky_color": (255, 255, 255), "ground_color": (150, 140, 130), "intensity": 1.5}
+"""Hemisphere light (white from above, a warm floor bounce from below): the shading an
+environment map gave the skin, at the cost of one more light term in the shader."""
 MIN_CAMERA_PIXELS = 1
 """Camera reports of at most this many pixels a side carry no usable aspect ratio."""
 ORBIT_DISTANCE = (0.05, 2.0)
@@ -81,7 +89,9 @@ def configure_scene(server: Any, layout: HandLayout) -> CameraPose:
     """Background, floor grid and initial camera of the shared scene; the camera pose."""
     server.scene.set_up_direction("+z")
     server.scene.set_background_image(background_image(), format="png")
-    server.scene.configure_environment_map("city", environment_intensity=ENVIRONMENT_INTENSITY)
+    server.scene.configure_environment_map(None)
+    server.scene.configure_default_lights(True, cast_shadow=False)
+    server.scene.add_light_hemisphere("/sky_light", **SKY_LIGHT)
     corners = hand_corners(layout)
     centre = 0.5 * (corners.min(axis=0) + corners.max(axis=0))
     server.scene.add_grid("/floor", position=(centre[0], centre[1], FLOOR_Z), **GRID)
