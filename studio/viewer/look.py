@@ -60,8 +60,9 @@ GRID = {
     "section_size": 0.08,
     "cell_color": (214, 219, 226),
     "section_color": (190, 197, 207),
+    "shadow_opacity": 0.0,
 }
-"""The floor grid: 32 cm square, faint lines."""
+"""The floor grid: 32 cm square, faint lines, no shadow (no light casts one)."""
 FLOOR_Z = -0.06
 """Height of the floor grid [m] (below the wrist and every placed object)."""
 SKY_LIGHT = {"sky_color": (255, 255, 255), "ground_color": (150, 140, 130), "intensity": 1.5}
