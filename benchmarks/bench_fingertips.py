@@ -38,11 +38,22 @@ def main(dataset: str = "sessions/demo") -> None:
 
     t_batched = best_of(lambda: run("batched"))
     t_pin = best_of(lambda: run("pinocchio"), repeats=2)
-    err = max(float(np.abs(a - b).max()) for a, b in zip(run("batched"), run("pinocchio")))
+    err = max(
+        float(np.abs(a - b).max()) for a, b in zip(run("batched"), run("pinocchio"), strict=True)
+    )
     print(f"dataset {dataset}: {len(recs)} recordings, {n_samples} samples")
-    print(f"read MCAP files          {t_load * 1e3:9.1f} ms  ({t_load / len(recs) * 1e3:.2f} ms per recording)")
-    print(f"fingertips, batched      {t_batched * 1e3:9.1f} ms  ({n_samples / t_batched / 1e3:8.0f} k samples/s)")
-    print(f"fingertips, pinocchio    {t_pin * 1e3:9.1f} ms  ({n_samples / t_pin / 1e3:8.0f} k samples/s)")
+    print(
+        f"read MCAP files          {t_load * 1e3:9.1f} ms  "
+        f"({t_load / len(recs) * 1e3:.2f} ms per recording)"
+    )
+    print(
+        f"fingertips, batched      {t_batched * 1e3:9.1f} ms  "
+        f"({n_samples / t_batched / 1e3:8.0f} k samples/s)"
+    )
+    print(
+        f"fingertips, pinocchio    {t_pin * 1e3:9.1f} ms  "
+        f"({n_samples / t_pin / 1e3:8.0f} k samples/s)"
+    )
     print(f"speed-up batched/pinocchio {t_pin / t_batched:7.1f} x;  max |difference| {err:.2e} m")
 
 

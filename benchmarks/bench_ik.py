@@ -469,7 +469,9 @@ def target_level_table(problems: list[Problem]) -> None:
         for name, params in ts_settings.items():
             err, sec = [], 0.0
             for p in problems:
-                ts = TSInverseKinematics(kinematics=p.kinematics, mode="batched", **params).fit(p.q_train)
+                ts = TSInverseKinematics(kinematics=p.kinematics, mode="batched", **params).fit(
+                    p.q_train
+                )
                 x = p.targets[which]
                 err.append(ts.solve(x, p.guesses).tip_errors.mean())
                 sec += best_times({"ts": lambda ts=ts, x=x, p=p: ts.solve(x, p.guesses)}, 7)["ts"]
@@ -481,7 +483,14 @@ def target_level_table(problems: list[Problem]) -> None:
                 x = p.targets[which]
                 err.append(dls.solve(x, p.start).tip_errors.mean())
                 sec += best_times({"dls": lambda d=dls, x=x, p=p: d.solve(x, p.start)}, 5)["dls"]
-            rows.append(("DLS", f"DLS seq, eps {eps * 1e3:.0f} mm", float(np.mean(err)), sec / (N_STEPS * len(problems))))
+            rows.append(
+                (
+                    "DLS",
+                    f"DLS seq, eps {eps * 1e3:.0f} mm",
+                    float(np.mean(err)),
+                    sec / (N_STEPS * len(problems)),
+                )
+            )
         print(f"targets: {which}; at the target's accuracy level (mean error <= 1 mm)")
         for _, name, err, per_frame in rows:
             print(f"  {name:28s} mean {err * 1e3:6.3f} mm  {per_frame * 1e3:7.4f} ms/frame")
@@ -493,8 +502,11 @@ def target_level_table(problems: list[Problem]) -> None:
         fastest_dls = min(dls_ok, key=lambda r: r[3])
         ratio = fastest_dls[3] / fastest_ts[3]
         verdict_word = "met" if ratio >= TARGET_SPEED_RATIO else "NOT met"
-        print(f"  fastest TS within 1 mm: {fastest_ts[1]} ({fastest_ts[2] * 1e3:.3f} mm); fastest DLS at least "
-              f"as accurate: {fastest_dls[1]} ({fastest_dls[2] * 1e3:.3f} mm): {ratio:.2f}x ({verdict_word})")
+        print(
+            f"  fastest TS within 1 mm: {fastest_ts[1]} ({fastest_ts[2] * 1e3:.3f} mm); "
+            f"fastest DLS at least as accurate: {fastest_dls[1]} "
+            f"({fastest_dls[2] * 1e3:.3f} mm): {ratio:.2f}x ({verdict_word})"
+        )
 
 
 def main(dataset: str = "sessions/demo") -> None:

@@ -18,7 +18,9 @@ def shared_file(*parts: str) -> Path:
     """A file of ../shared/data, or skip the test with the reason."""
     path = SHARED_DATA.joinpath(*parts)
     if not path.exists():
-        pytest.skip(f"real glove data not available: {path} is absent (it lives beside the repo, not in it)")
+        pytest.skip(
+            f"real glove data not available: {path} is absent (it lives beside the repo, not in it)"
+        )
     return path
 
 

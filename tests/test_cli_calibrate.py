@@ -22,28 +22,46 @@ def write_raw_csv(path, sensor_map, raw):
 def test_calibrate_recovers_a_subjects_gains(tmp_path, capsys):
     nominal = load_glove_map("cyberglove18")
     # this subject's glove reads 20 % more counts per radian and 5 counts higher than nominal
-    subject = SensorMap.from_dict({
-        **nominal.to_dict(),
-        "channels": [
-            {**ch, "gain": ch["gain"] / 1.2, "offset": ch["offset"] - 5 * ch["gain"] / 1.2}
-            if "joint" in ch else ch
-            for ch in nominal.to_dict()["channels"]
-        ],
-    })
+    subject = SensorMap.from_dict(
+        {
+            **nominal.to_dict(),
+            "channels": [
+                {**ch, "gain": ch["gain"] / 1.2, "offset": ch["offset"] - 5 * ch["gain"] / 1.2}
+                if "joint" in ch
+                else ch
+                for ch in nominal.to_dict()["channels"]
+            ],
+        }
+    )
     fist_q = np.array([[FIST_POSE.get(j, 0.0) for j in JOINT_NAMES]] * 10)
     write_raw_csv(tmp_path / "flat.csv", nominal, subject.invert(np.zeros((10, 20))))
     write_raw_csv(tmp_path / "fist.csv", nominal, subject.invert(fist_q))
     out = tmp_path / "anna.json"
-    code = main(["calibrate", "--map", "cyberglove18", "--flat", str(tmp_path / "flat.csv"),
-                 "--fist", str(tmp_path / "fist.csv"), "--out", str(out), "--json"])
+    code = main(
+        [
+            "calibrate",
+            "--map",
+            "cyberglove18",
+            "--flat",
+            str(tmp_path / "flat.csv"),
+            "--fist",
+            str(tmp_path / "fist.csv"),
+            "--out",
+            str(out),
+            "--json",
+        ]
+    )
     assert code == 0
     doc = json.loads(capsys.readouterr().out)
     mcp = next(c for c in doc["channels"] if c["joint"] == "index_mcp")
     np.testing.assert_allclose(mcp["gain"], mcp["nominal_gain"] / 1.2, rtol=1e-6)
     fitted = SensorMap.from_file(out)
     q = np.linspace(0, 1, 20)[:, None] * fist_q[0]
-    np.testing.assert_allclose(fitted.apply(subject.invert(q))[:, JOINT_NAMES.index("index_pip")],
-                               q[:, JOINT_NAMES.index("index_pip")], atol=1e-9)
+    np.testing.assert_allclose(
+        fitted.apply(subject.invert(q))[:, JOINT_NAMES.index("index_pip")],
+        q[:, JOINT_NAMES.index("index_pip")],
+        atol=1e-9,
+    )
 
 
 def test_calibrate_flat_channel_is_a_clear_error(tmp_path, capsys):
@@ -51,8 +69,19 @@ def test_calibrate_flat_channel_is_a_clear_error(tmp_path, capsys):
     same = nominal.invert(np.zeros((5, 20)))
     write_raw_csv(tmp_path / "flat.csv", nominal, same)
     write_raw_csv(tmp_path / "fist.csv", nominal, same)
-    code = main(["calibrate", "--map", "cyberglove18", "--flat", str(tmp_path / "flat.csv"),
-                 "--fist", str(tmp_path / "fist.csv"), "--out", str(tmp_path / "x.json")])
+    code = main(
+        [
+            "calibrate",
+            "--map",
+            "cyberglove18",
+            "--flat",
+            str(tmp_path / "flat.csv"),
+            "--fist",
+            str(tmp_path / "fist.csv"),
+            "--out",
+            str(tmp_path / "x.json"),
+        ]
+    )
     assert code == 2
     err = capsys.readouterr().err
     assert "does not change between the flat hand and the fist" in err and "thumb_rotation" in err

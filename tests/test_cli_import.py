@@ -33,18 +33,31 @@ def test_import_tree_reports_bad_files_and_keeps_good_ones(tmp_path, capsys):
     write_csv(src / "hammer" / "c.csv")
     (tmp_path / "map.json").write_text(json.dumps(MAP))
     out = tmp_path / "sessions" / "mine"
-    code = main(["import", str(src), "--map", str(tmp_path / "map.json"), "--out", str(out),
-                 "--subject", "anna", "--json"])
+    code = main(
+        [
+            "import",
+            str(src),
+            "--map",
+            str(tmp_path / "map.json"),
+            "--out",
+            str(out),
+            "--subject",
+            "anna",
+            "--json",
+        ]
+    )
     doc = json.loads(capsys.readouterr().out)
     assert code == 1  # partly failed
     assert doc["imported"] == 2
-    (bad, msg), = doc["errors"].items()
+    ((bad, msg),) = doc["errors"].items()
     assert bad.endswith("b.csv") and "NaN" in msg and "mcp" in msg
     recs = load_dataset(out).recordings
     assert sorted(r.label for r in recs.values()) == ["cylinder", "hammer"]
     rec = next(r for r in recs.values() if r.label == "hammer")
     assert rec.subject == "anna"
-    np.testing.assert_allclose(np.degrees(rec.joint_angles(["index_mcp"])[:, 0]), 0.5 * np.arange(20, 40) - 10)
+    np.testing.assert_allclose(
+        np.degrees(rec.joint_angles(["index_mcp"])[:, 0]), 0.5 * np.arange(20, 40) - 10
+    )
     assert not [p for p in out.iterdir() if not p.name.endswith(".mcap")]
 
 

@@ -9,10 +9,16 @@ from studio.recordings.mcap_io import write_recording
 
 
 def test_save_and_load_dataset(tmp_path, make_recording):
-    recs = [make_recording(seed=i, label=lbl, subject=s, demo_index=i)
-            for i, (lbl, s) in enumerate([("cylinder", "op1"), ("cylinder", "op2"), ("hammer", "op1")])]
+    recs = [
+        make_recording(seed=i, label=lbl, subject=s, demo_index=i)
+        for i, (lbl, s) in enumerate([("cylinder", "op1"), ("cylinder", "op2"), ("hammer", "op1")])
+    ]
     paths = save_recordings(tmp_path / "ds", recs)
-    assert [p.name for p in paths] == ["cylinder__op1__00.mcap", "cylinder__op2__01.mcap", "hammer__op1__02.mcap"]
+    assert [p.name for p in paths] == [
+        "cylinder__op1__00.mcap",
+        "cylinder__op2__01.mcap",
+        "hammer__op1__02.mcap",
+    ]
     report = load_dataset(tmp_path / "ds")
     assert len(report.recordings) == 3 and not report.errors
     s = summarize(report.recordings)
@@ -53,7 +59,9 @@ def test_not_a_folder(tmp_path):
 
 
 def test_info_cli_json(tmp_path, make_recording, capsys):
-    save_recordings(tmp_path, [make_recording(seed=i, demo_index=i, subject=f"op{i % 2}") for i in range(4)])
+    save_recordings(
+        tmp_path, [make_recording(seed=i, demo_index=i, subject=f"op{i % 2}") for i in range(4)]
+    )
     assert main(["info", str(tmp_path), "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["recordings"] == 4 and doc["labels"]["cylinder"]["subjects"] == {"op0": 2, "op1": 2}

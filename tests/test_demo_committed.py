@@ -33,7 +33,12 @@ def test_demo_command_regenerates_and_replaces(tmp_path, capsys):
     out = tmp_path / "demo"
     out.mkdir()
     (out / "stale.mcap").write_bytes(b"old")
-    assert main(["demo", "--out", str(out), "--seed", "3", "--operators", "3", "--demos", "1", "--json"]) == 0
+    assert (
+        main(
+            ["demo", "--out", str(out), "--seed", "3", "--operators", "3", "--demos", "1", "--json"]
+        )
+        == 0
+    )
     doc = json.loads(capsys.readouterr().out)
     assert doc["recordings"] == 45
     names = sorted(p.name for p in out.iterdir())

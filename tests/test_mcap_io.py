@@ -9,7 +9,9 @@ from studio.recordings.mcap_io import read_recording, write_recording
 
 
 def test_round_trip_identical(tmp_path, make_recording):
-    rec = make_recording(calibration={"sensor_map": {"name": "x"}}, extra={"note": "ü"}, hand_scale=1.07)
+    rec = make_recording(
+        calibration={"sensor_map": {"name": "x"}}, extra={"note": "ü"}, hand_scale=1.07
+    )
     path = write_recording(tmp_path / "r.mcap", rec)
     back = read_recording(path)
     assert back.same_as(rec)
@@ -36,11 +38,20 @@ def test_foxglove_schemas_and_channels(tmp_path, make_recording):
             "foxglove.FrameTransforms": "jsonschema",
             "studio.GloveSamples": "jsonschema",
         }
-        counts = {summary.channels[c].topic: n for c, n in summary.statistics.channel_message_counts.items()}
+        counts = {
+            summary.channels[c].topic: n
+            for c, n in summary.statistics.channel_message_counts.items()
+        }
         assert counts == {"/hand/joint_states": 12, "/tf": 12, "/glove/raw": 12}
         frames = [json.loads(m.data) for _, _, m in reader.iter_messages(topics=["/tf"])]
     tf = frames[0]["transforms"]
-    assert [t["child_frame_id"] for t in tf] == ["index_tip", "middle_tip", "ring_tip", "pinkie_tip", "thumb_tip"]
+    assert [t["child_frame_id"] for t in tf] == [
+        "index_tip",
+        "middle_tip",
+        "ring_tip",
+        "pinkie_tip",
+        "thumb_tip",
+    ]
     quat = np.array([[t["rotation"][k] for k in "xyzw"] for t in tf])
     np.testing.assert_allclose(np.linalg.norm(quat, axis=1), 1.0, atol=1e-5)
 
@@ -60,8 +71,10 @@ def test_log_times_increase_from_zero(tmp_path, make_recording):
     rec = make_recording(n=5)
     path = write_recording(tmp_path / "r.mcap", rec)
     with open(path, "rb") as f:
-        times = [m.log_time for _, _, m in make_reader(f).iter_messages(topics=["/hand/joint_states"])]
-    assert times[0] == 0 and all(b > a for a, b in zip(times, times[1:]))
+        times = [
+            m.log_time for _, _, m in make_reader(f).iter_messages(topics=["/hand/joint_states"])
+        ]
+    assert times[0] == 0 and all(b > a for a, b in zip(times, times[1:], strict=False))
 
 
 @pytest.mark.parametrize(

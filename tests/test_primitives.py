@@ -26,7 +26,9 @@ def test_resample_keeps_ends_and_is_linear():
     v = np.array([[0.0], [1.0], [4.0]])
     out = resample(t, v, 5)
     # t = 0, .5, 1, 1.5, 2 s: the second segment rises 3 over 1.5 s
-    np.testing.assert_allclose(out[:, 0], [0.0, 1.0, 1.0 + 3.0 * (0.5 / 1.5), 1.0 + 3.0 * (1.0 / 1.5), 4.0])
+    np.testing.assert_allclose(
+        out[:, 0], [0.0, 1.0, 1.0 + 3.0 * (0.5 / 1.5), 1.0 + 3.0 * (1.0 / 1.5), 4.0]
+    )
     assert resample(t, np.stack([v, 2 * v]), 5).shape == (2, 5, 1)
     assert step_times(33)[0] == 1 and step_times(33)[-1] == 33
 
@@ -53,8 +55,8 @@ def test_primitive_shapes_and_error(demo_recs, combine):
 
 def test_mean_centres_are_fitted_on_first_use_and_equal_each_demos_own_fit(demo_recs):
     from studio.fuzzy import TimeClusterModel
-    from studio.primitives.normalise import normalised_demo
     from studio.primitives.library import KinematicsCache
+    from studio.primitives.normalise import normalised_demo
 
     demos = [r for r in demo_recs if r.label == "penholder"]
     cache = KinematicsCache()
@@ -70,7 +72,7 @@ def test_mean_centres_are_fitted_on_first_use_and_equal_each_demos_own_fit(demo_
     back = GraspPrimitive.from_dict(json.loads(json.dumps(doc)), PARAMS)
     np.testing.assert_allclose(back.centers_, prim.centers_, atol=1e-12)
     with pytest.raises(AttributeError):
-        GraspPrimitive("x", PARAMS, combine="mean").centers_
+        _ = GraspPrimitive("x", PARAMS, combine="mean").centers_
 
 
 def test_a_lazy_joint_model_equals_the_one_fitted_at_once(demo_recs):
@@ -97,7 +99,9 @@ def test_unfitted_and_bad_parameters():
     with pytest.raises(NotFittedError, match="not fitted"):
         prim.fingertips([1.0])
     with pytest.raises(ParameterError, match="valid: 'pooled', 'mean', 'nearest'"):
-        GraspPrimitive("x", PARAMS, combine="median").fit_arrays(np.zeros((1, 5, 33, 3)), np.zeros((1, 33, 20)))
+        GraspPrimitive("x", PARAMS, combine="median").fit_arrays(
+            np.zeros((1, 5, 33, 3)), np.zeros((1, 33, 20))
+        )
     with pytest.raises(ParameterError, match=r"shape \(D, 5, 33, 3\)"):
         GraspPrimitive("x", PARAMS).fit_arrays(np.zeros((1, 4, 33, 3)), np.zeros((1, 33, 20)))
 
@@ -109,8 +113,12 @@ def test_library_round_trip(tmp_path, demo_recs):
     back = GraspLibrary.load(path)
     t = np.linspace(0.5, 34.0, 50)  # between steps and outside the fitted range
     for label in lib.labels:
-        np.testing.assert_allclose(back[label].fingertips(t), lib[label].fingertips(t), rtol=0, atol=1e-12)
-        np.testing.assert_allclose(back[label].joint_angles(t), lib[label].joint_angles(t), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(
+            back[label].fingertips(t), lib[label].fingertips(t), rtol=0, atol=1e-12
+        )
+        np.testing.assert_allclose(
+            back[label].joint_angles(t), lib[label].joint_angles(t), rtol=0, atol=1e-12
+        )
         assert np.array_equal(back[label].centers_, lib[label].centers_)
     doc = json.loads(path.read_text())
     assert doc["format"] == "grasp-studio.library" and doc["version"] == 1

@@ -35,7 +35,9 @@ def test_matrix_norms():
 def test_merge_groups_and_ranking():
     labels = ["hammer", "screwdriver", "penholder", "cylinder"]
     merger = ClassMerger([("hammer", "screwdriver", "penholder")], labels)
-    assert merger("screwdriver") == "hammer+screwdriver+penholder" and merger("cylinder") == "cylinder"
+    assert (
+        merger("screwdriver") == "hammer+screwdriver+penholder" and merger("cylinder") == "cylinder"
+    )
     rk = rank_norms(np.array([3.0, 1.0, 5.0, 2.0]), labels, merger)
     assert rk.classes == ("hammer+screwdriver+penholder", "cylinder") and rk.norms == (1.0, 2.0)
     assert parse_groups("paper") == PAPER_GROUPS
@@ -58,7 +60,7 @@ def test_held_out_recognition_on_demo(demo):
 
 def test_leave_one_operator_out_beats_the_paper(demo):
     predicted = ts_held_out_predictions(demo, PARAMS, scheme="loso", combine="mean")
-    acc = np.mean([p == r.label for p, r in zip(predicted, demo)])
+    acc = np.mean([p == r.label for p, r in zip(predicted, demo, strict=True)])
     assert acc > 0.665, f"leave-one-operator-out {acc:.3f} is not above the paper's 66.5 %"
 
 
@@ -68,7 +70,7 @@ def test_classify_ranks_all_models_true_grasp_first(demo):
     lib = GraspLibrary(PARAMS, combine="mean").fit(train)
     rankings = classify(test, lib)
     assert all(len(rk.classes) == 15 and list(rk.norms) == sorted(rk.norms) for rk in rankings)
-    hits = np.mean([rk.best == r.label for rk, r in zip(rankings, test)])
+    hits = np.mean([rk.best == r.label for rk, r in zip(rankings, test, strict=True)])
     assert hits >= 0.7
     merged = classify(test, lib, merge_groups=PAPER_GROUPS)
     assert all(len(rk.classes) == 15 - 4 for rk in merged)
@@ -93,13 +95,24 @@ def test_classify_and_evaluate_cli(tmp_path, demo, capsys):
     assert len(doc["results"][0]["ranking"]) == 3
     out = tmp_path / "report.json"
     png = tmp_path / "confusion.png"
-    assert main(["evaluate", str(subset), "--baselines", "none", "--json", str(out), "--plot", str(png)]) == 0
+    assert (
+        main(
+            ["evaluate", str(subset), "--baselines", "none", "--json", str(out), "--plot", str(png)]
+        )
+        == 0
+    )
     report = json.loads(out.read_text())
     assert report["results"][0]["method"] == "ts" and report["results"][0]["mean_rate"] > 0.8
     assert png.stat().st_size > 10_000
     assert main(["evaluate", str(subset), "--baselines", "svm"]) == 2
     assert "valid: 'hmm', 'dtw', 'none'" in capsys.readouterr().err
-    assert main(["evaluate", str(subset), "--baselines", "none", "--plot", str(tmp_path / "c.txt")]) == 2
+    assert (
+        main(["evaluate", str(subset), "--baselines", "none", "--plot", str(tmp_path / "c.txt")])
+        == 2
+    )
     assert "unknown image type '.txt'" in capsys.readouterr().err
-    assert main(["plot-model", str(lib), "--grasp", "penholder", "--out", str(tmp_path / "f.doc")]) == 2
+    assert (
+        main(["plot-model", str(lib), "--grasp", "penholder", "--out", str(tmp_path / "f.doc")])
+        == 2
+    )
     assert "valid: '.png'" in capsys.readouterr().err

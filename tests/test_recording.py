@@ -44,7 +44,9 @@ def test_invalid_recordings_raise(change, match):
 def test_inf_in_raw_names_row_and_column():
     raw = np.zeros((3, 2))
     raw[2, 1] = np.inf
-    with pytest.raises(StudioError, match=r"raw: 1 non-finite value\(s\); first is inf at row 2, column 1"):
+    with pytest.raises(
+        StudioError, match=r"raw: 1 non-finite value\(s\); first is inf at row 2, column 1"
+    ):
         Recording(t=[0, 1, 2], q=np.zeros((3, 20)), raw=raw, sensor_names=("a", "b"))
 
 
@@ -53,4 +55,6 @@ def test_joint_angles_reorders(make_recording):
     sub = rec.joint_angles(["thumb_ip", "index_abd"])
     assert np.array_equal(sub, rec.q[:, [19, 0]])
     with pytest.raises(RecordingError):
-        Recording(t=[0, 1], q=np.zeros((2, 1)), joint_names=("index_mcp",)).joint_angles(["index_pip"])
+        Recording(t=[0, 1], q=np.zeros((2, 1)), joint_names=("index_mcp",)).joint_angles(
+            ["index_pip"]
+        )

@@ -19,7 +19,11 @@ DEMO = Path(__file__).resolve().parents[1] / "sessions" / "demo"
 
 @pytest.fixture(scope="module")
 def library(tmp_path_factory):
-    recs = [r for r in load_dataset(DEMO).recordings.values() if r.label in ("cylinder", "precision_sphere")]
+    recs = [
+        r
+        for r in load_dataset(DEMO).recordings.values()
+        if r.label in ("cylinder", "precision_sphere")
+    ]
     lib = GraspLibrary({"n_clusters": 10}).fit(recs)
     path = tmp_path_factory.mktemp("lib") / "lib.json"
     lib.save(path)
@@ -41,7 +45,9 @@ def test_speed_two_halves_the_duration(library):
     prim = library[0]["cylinder"]
     one = replay_primitive(prim, speed=1.0, simulate=False)
     two = replay_primitive(prim, speed=2.0, simulate=False)
-    assert one.t[-1] == pytest.approx(prim.duration_) and two.t[-1] == pytest.approx(prim.duration_ / 2)
+    assert one.t[-1] == pytest.approx(prim.duration_) and two.t[-1] == pytest.approx(
+        prim.duration_ / 2
+    )
     # the same path: the fast replay's samples lie on the slow replay's trajectory
     np.testing.assert_allclose(two.targets[:, -1], one.targets[:, -1], atol=1e-12)
     np.testing.assert_allclose(two.q[-1], one.q[-1], atol=1e-3)
@@ -78,12 +84,41 @@ def test_forward_replay_touches_and_stops(library):
 def test_replay_cli_writes_mcap(library, tmp_path, capsys):
     _, path = library
     out = tmp_path / "grasp.mcap"
-    assert main(["replay", "cylinder", "--models", str(path), "--speed", "2", "--out", str(out), "--json"]) == 0
+    assert (
+        main(
+            [
+                "replay",
+                "cylinder",
+                "--models",
+                str(path),
+                "--speed",
+                "2",
+                "--out",
+                str(out),
+                "--json",
+            ]
+        )
+        == 0
+    )
     doc = json.loads(capsys.readouterr().out)
     rec = read_recording(out)
     assert rec.label == "cylinder" and rec.extra["replay"]["touched"] == doc["touched"]
     assert len(doc["touched"]) >= 3
     assert main(["replay", "hammer", "--models", str(path), "--out", str(tmp_path / "x.mcap")]) == 2
     assert "no grasp 'hammer'" in capsys.readouterr().err
-    assert main(["replay", "cylinder", "--models", str(path), "--object", "teapot", "--out", str(tmp_path / "y.mcap")]) == 2
+    assert (
+        main(
+            [
+                "replay",
+                "cylinder",
+                "--models",
+                str(path),
+                "--object",
+                "teapot",
+                "--out",
+                str(tmp_path / "y.mcap"),
+            ]
+        )
+        == 2
+    )
     assert "unknown object 'teapot'" in capsys.readouterr().err

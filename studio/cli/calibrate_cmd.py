@@ -19,7 +19,9 @@ def add_parser(sub) -> None:
         "studio.gloves.calibration.FIST_POSE), re-zero the abduction channels at the flat hand, "
         "and write the subject's sensor map. Use it with 'studio import --map'.",
     )
-    p.add_argument("--map", dest="sensor_map", required=True, help="nominal map: shipped name or JSON file")
+    p.add_argument(
+        "--map", dest="sensor_map", required=True, help="nominal map: shipped name or JSON file"
+    )
     p.add_argument("--flat", type=Path, required=True, help="CSV of raw samples, flat hand")
     p.add_argument("--fist", type=Path, required=True, help="CSV of raw samples, fist")
     p.add_argument("--out", type=Path, required=True, help="JSON file for the subject's sensor map")
@@ -40,13 +42,21 @@ def run(args: argparse.Namespace) -> int:
     atomic_write_text(args.out, json.dumps(fitted.to_dict(), indent=2) + "\n")
     rows = [
         [c.label, c.joint, n.gain, c.gain, n.offset, c.offset]
-        for n, c in zip(nominal.channels, fitted.channels)
+        for n, c in zip(nominal.channels, fitted.channels, strict=True)
         if c.joint is not None
     ]
     if args.json:
-        print_json({"out": str(args.out), "channels": [dict(zip(
-            ["channel", "joint", "nominal_gain", "gain", "nominal_offset", "offset"], r)) for r in rows]})
+        keys = ["channel", "joint", "nominal_gain", "gain", "nominal_offset", "offset"]
+        print_json(
+            {
+                "out": str(args.out),
+                "channels": [dict(zip(keys, r, strict=True)) for r in rows],
+            }
+        )
     else:
-        print_table(["channel", "joint", "nominal gain", "gain", "nominal offset", "offset"], rows,
-                    title=f"calibrated {nominal.name} -> {args.out}")
+        print_table(
+            ["channel", "joint", "nominal gain", "gain", "nominal offset", "offset"],
+            rows,
+            title=f"calibrated {nominal.name} -> {args.out}",
+        )
     return 0

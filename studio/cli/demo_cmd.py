@@ -20,15 +20,26 @@ def add_parser(sub) -> None:
         "glove's sensor map. The same seed gives the same data. The output folder is replaced "
         "as a whole once the new data is complete.",
     )
-    p.add_argument("--out", type=Path, default=Path("sessions/demo"), help="dataset folder (default: sessions/demo)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default: 0, the committed data)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=Path("sessions/demo"),
+        help="dataset folder (default: sessions/demo)",
+    )
+    p.add_argument(
+        "--seed", type=int, default=0, help="random seed (default: 0, the committed data)"
+    )
     p.add_argument("--operators", type=int, default=4, help="simulated operators (default: 4)")
-    p.add_argument("--demos", type=int, default=3, help="demonstrations per operator and grasp (default: 3)")
+    p.add_argument(
+        "--demos", type=int, default=3, help="demonstrations per operator and grasp (default: 3)"
+    )
     p.add_argument("--json", action="store_true", help="print one JSON document")
     p.set_defaults(func=run)
 
 
-def write_demo(out: Path, seed: int = 0, operators: int = 4, demos: int = 3, show_progress: bool = False) -> int:
+def write_demo(
+    out: Path, seed: int = 0, operators: int = 4, demos: int = 3, show_progress: bool = False
+) -> int:
     """Generate the demo data into ``out`` (replacing it whole); returns the recording count."""
     from studio.demo import generate_demo
     from studio.recordings.dataset import save_recordings

@@ -31,12 +31,27 @@ def add_parser(sub) -> None:
     p.add_argument("--scheme", choices=SCHEMES, default="loo", help="held-out scheme (default loo)")
     p.add_argument("--folds", type=int, default=5, help="k for --scheme kfold (default 5)")
     p.add_argument("--seed", type=int, default=0, help="seed of the k-fold shuffle (default 0)")
-    p.add_argument("--norm", choices=NORMS, default=DEFAULT_NORM, help=f"matrix norm (default {DEFAULT_NORM})")
-    p.add_argument("--features", choices=FEATURES, default="fingertips", help="what the centre matrices hold (default fingertips)")
+    p.add_argument(
+        "--norm", choices=NORMS, default=DEFAULT_NORM, help=f"matrix norm (default {DEFAULT_NORM})"
+    )
+    p.add_argument(
+        "--features",
+        choices=FEATURES,
+        default="fingertips",
+        help="what the centre matrices hold (default fingertips)",
+    )
     p.add_argument("--merge", default="", help="merged classes: 'a,b,c;d,e' or 'paper'")
-    p.add_argument("--baselines", default="hmm,dtw", help="comma-separated baselines to run: hmm, dtw, or none")
+    p.add_argument(
+        "--baselines", default="hmm,dtw", help="comma-separated baselines to run: hmm, dtw, or none"
+    )
     p.add_argument("--plot", type=Path, help="write the confusion matrices to this PNG")
-    p.add_argument("--json", dest="json_out", type=Path, metavar="OUT", help="write the full report as JSON to OUT ('-' for stdout)")
+    p.add_argument(
+        "--json",
+        dest="json_out",
+        type=Path,
+        metavar="OUT",
+        help="write the full report as JSON to OUT ('-' for stdout)",
+    )
     add_model_options(p)
     p.set_defaults(func=run)
 
@@ -53,7 +68,9 @@ def run(args: argparse.Namespace) -> int:
     names = [b.strip() for b in args.baselines.split(",") if b.strip() and b.strip() != "none"]
     unknown = [b for b in names if b not in BASELINES]
     if unknown:
-        raise ParameterError(f"unknown baseline(s) {unknown}; valid: {choices(BASELINES + ('none',))}")
+        raise ParameterError(
+            f"unknown baseline(s) {unknown}; valid: {choices(BASELINES + ('none',))}"
+        )
     if args.plot:
         check_image_path(args.plot)
     recs = list(load_dataset(args.dataset).recordings.values())
@@ -64,8 +81,15 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     with progress_bar(1, "TS recognition", enabled=not quiet) as bar:
         predicted = ts_held_out_predictions(
-            recs, model_params_from(args), args.scheme, args.combine, args.norm, args.steps,
-            args.features, args.folds, args.seed,
+            recs,
+            model_params_from(args),
+            args.scheme,
+            args.combine,
+            args.norm,
+            args.steps,
+            args.features,
+            args.folds,
+            args.seed,
             progress=lambda i, n: (setattr(bar, "total", n), bar.update(1)),
         )
     results.append(merged_result("ts", labels, predicted, merger, time.perf_counter() - t0))
@@ -73,20 +97,29 @@ def run(args: argparse.Namespace) -> int:
     for name in names:
         t0 = time.perf_counter()
         cv = cross_validate(factories[name](), recs, args.scheme, args.folds, args.seed)
-        results.append(merged_result(name, cv.labels, cv.predicted, merger, time.perf_counter() - t0))
+        results.append(
+            merged_result(name, cv.labels, cv.predicted, merger, time.perf_counter() - t0)
+        )
     report = {
         "dataset": str(args.dataset),
         "recordings": len(recs),
         "scheme": args.scheme,
-        "params": {**model_params_from(args), "combine": args.combine, "norm": args.norm,
-                   "features": args.features, "n_steps": args.steps},
+        "params": {
+            **model_params_from(args),
+            "combine": args.combine,
+            "norm": args.norm,
+            "features": args.features,
+            "n_steps": args.steps,
+        },
         "merge": args.merge,
         "results": [r.to_dict() for r in results],
     }
     if args.json_out is not None and str(args.json_out) != "-":
         atomic_write_text(args.json_out, json.dumps(report, indent=2))
     if args.plot:
-        plot_confusions(results, args.plot, f"{args.dataset} ({args.scheme}, {len(recs)} recordings)")
+        plot_confusions(
+            results, args.plot, f"{args.dataset} ({args.scheme}, {len(recs)} recordings)"
+        )
     if args.json_out is not None and str(args.json_out) == "-":
         print_json(report)
         return 0
@@ -94,12 +127,22 @@ def run(args: argparse.Namespace) -> int:
     rows = []
     for band, classes in table_bands(ts.rates).items():
         for i, c in enumerate(classes):
-            rows.append([band if i == 0 else "", c, *[f"{100 * r.rates.get(c, 0.0):.0f} %" for r in results]])
+            rows.append(
+                [
+                    band if i == 0 else "",
+                    c,
+                    *[f"{100 * r.rates.get(c, 0.0):.0f} %" for r in results],
+                ]
+            )
     print(f"{args.dataset}: {len(recs)} recordings, scheme {args.scheme}; bands by the TS rate")
     print_table(["class", "grasp", *[r.name for r in results]], rows)
-    print_table(["", "", *[r.name for r in results]],
-                [["mean", "(per-grasp rates)", *[f"{100 * r.mean_rate:.1f} %" for r in results]],
-                 ["time", "", *[f"{r.seconds:.1f} s" for r in results]]])
+    print_table(
+        ["", "", *[r.name for r in results]],
+        [
+            ["mean", "(per-grasp rates)", *[f"{100 * r.mean_rate:.1f} %" for r in results]],
+            ["time", "", *[f"{r.seconds:.1f} s" for r in results]],
+        ],
+    )
     if args.plot:
         print(f"confusion matrices: {args.plot}")
     return 0

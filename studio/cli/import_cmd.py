@@ -25,24 +25,32 @@ def add_parser(sub) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("sources", nargs="+", type=Path, metavar="SRC", help="files or folders")
-    p.add_argument("--out", type=Path, required=True, help="dataset folder to write (sessions/NAME)")
     p.add_argument(
-        "--format", default="auto",
+        "--out", type=Path, required=True, help="dataset folder to write (sessions/NAME)"
+    )
+    p.add_argument(
+        "--format",
+        default="auto",
         help="auto (default: by extension and content), mcap, csv, ninapro or matcells",
     )
     p.add_argument(
-        "--map", dest="sensor_map",
+        "--map",
+        dest="sensor_map",
         help="sensor map: a shipped name (cyberglove18, cyberglove22, ninapro_cyberglove2, "
         "west_hogan_r2g) or a JSON file; see the README for the format",
     )
     p.add_argument("--label", help="grasp label for every imported recording (csv)")
     p.add_argument("--subject", help="subject / operator for every imported recording")
     p.add_argument(
-        "--label-names", nargs="+", metavar="NAME",
+        "--label-names",
+        nargs="+",
+        metavar="NAME",
         help="names for numbered labels: NinaPro movements 1..k, or the columns (objects) of "
         "MATLAB cell arrays",
     )
-    p.add_argument("--subject-names", nargs="+", metavar="NAME", help="MATLAB cells: names of the rows")
+    p.add_argument(
+        "--subject-names", nargs="+", metavar="NAME", help="MATLAB cells: names of the rows"
+    )
     p.add_argument("--sample-rate", type=float, help="sample rate [Hz] where the file has no time")
     p.add_argument("--time-file", type=Path, help="MATLAB cells: the file holding the time stamps")
     p.add_argument("--data-var", help="MATLAB cells: variable holding the joint angles")
@@ -53,8 +61,16 @@ def add_parser(sub) -> None:
 
 
 def _options(args: argparse.Namespace) -> dict:
-    keys = ("label", "subject", "label_names", "subject_names", "sample_rate", "time_file",
-            "data_var", "time_var")
+    keys = (
+        "label",
+        "subject",
+        "label_names",
+        "subject_names",
+        "sample_rate",
+        "time_file",
+        "data_var",
+        "time_var",
+    )
     return {k: getattr(args, k) for k in keys if getattr(args, k) is not None}
 
 
@@ -68,14 +84,18 @@ def run(args: argparse.Namespace) -> int:
     imported, errors, written = [], {}, []
     for src in args.sources:
         try:
-            recs = import_path(src, format=args.format, sensor_map=sensor_map, errors=errors, **options)
+            recs = import_path(
+                src, format=args.format, sensor_map=sensor_map, errors=errors, **options
+            )
         except StudioError as exc:
             errors[str(src)] = str(exc)
             continue
         imported.extend(recs)
     if imported:
         with progress_bar(len(imported), "writing", enabled=not args.json) as bar:
-            written = save_recordings(args.out, imported, overwrite=args.overwrite, progress=bar.update)
+            written = save_recordings(
+                args.out, imported, overwrite=args.overwrite, progress=bar.update
+            )
     result = {
         "out": str(args.out),
         "imported": len(written),

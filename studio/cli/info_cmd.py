@@ -35,11 +35,19 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json(summary)
         return 1 if errors else 0
-    print(f"{args.path}: {summary['recordings']} recordings, {len(summary['labels'])} labels, "
-          f"{len(summary['subjects'])} subjects, {summary['samples']} samples")
+    print(
+        f"{args.path}: {summary['recordings']} recordings, {len(summary['labels'])} labels, "
+        f"{len(summary['subjects'])} subjects, {summary['samples']} samples"
+    )
     rows = [
-        [label, d["recordings"], len(d["subjects"]), d["duration_s"]["min"], d["duration_s"]["mean"],
-         d["duration_s"]["max"]]
+        [
+            label,
+            d["recordings"],
+            len(d["subjects"]),
+            d["duration_s"]["min"],
+            d["duration_s"]["mean"],
+            d["duration_s"]["max"],
+        ]
         for label, d in summary["labels"].items()
     ]
     print_table(["label", "recordings", "subjects", "min [s]", "mean [s]", "max [s]"], rows)
@@ -49,7 +57,10 @@ def run(args: argparse.Namespace) -> int:
     print("gloves:       " + ", ".join(f"{g} ({n})" for g, n in summary["gloves"].items()))
     print("sample rates: " + ", ".join(f"{r:g} Hz" for r in summary["sample_rate_hz"]))
     print(f"joints ({len(summary['joint_channels'])}): " + ", ".join(summary["joint_channels"]))
-    print(f"raw channels ({len(summary['raw_channels'])}): " + (", ".join(summary["raw_channels"]) or "none"))
+    print(
+        f"raw channels ({len(summary['raw_channels'])}): "
+        + (", ".join(summary["raw_channels"]) or "none")
+    )
     for msg in errors.values():
         print(f"unreadable: {msg}")
     return 1 if errors else 0

@@ -9,7 +9,14 @@ from studio import __version__
 from studio.errors import StudioError
 
 COMMANDS = (
-    "info_cmd", "import_cmd", "calibrate_cmd", "demo_cmd", "fit_cmd", "plot_cmd", "classify_cmd", "evaluate_cmd",
+    "info_cmd",
+    "import_cmd",
+    "calibrate_cmd",
+    "demo_cmd",
+    "fit_cmd",
+    "plot_cmd",
+    "classify_cmd",
+    "evaluate_cmd",
     "replay_cmd",
     "studio.server.serve_cmd",
     "models_cmd",

@@ -16,7 +16,9 @@ def add_parser(sub) -> None:
         "from studio.hand.spec. With --check, only report whether the files are current.",
     )
     p.add_argument("--out", type=Path, default=Path("models"), help="folder (default: models)")
-    p.add_argument("--check", action="store_true", help="exit 1 if the files differ from a fresh generation")
+    p.add_argument(
+        "--check", action="store_true", help="exit 1 if the files differ from a fresh generation"
+    )
     p.add_argument("--json", action="store_true", help="print one JSON document")
     p.set_defaults(func=run)
 

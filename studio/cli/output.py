@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import json
 import sys
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 
 def print_json(doc: Any) -> None:
@@ -22,7 +23,8 @@ def print_table(headers: Sequence[str], rows: Sequence[Sequence[Any]], title: st
 
     def line(values):
         return "  ".join(
-            v.rjust(w) if num else v.ljust(w) for v, w, num in zip(values, widths, numeric)
+            v.rjust(w) if num else v.ljust(w)
+            for v, w, num in zip(values, widths, numeric, strict=False)
         ).rstrip()
 
     print(line(headers))
@@ -48,7 +50,9 @@ def check_image_path(path) -> None:
 
     suffix = Path(path).suffix.lower()
     if suffix not in IMAGE_SUFFIXES:
-        raise ParameterError(f"{path}: unknown image type {suffix or '(none)'!r}; valid: {choices(IMAGE_SUFFIXES)}")
+        raise ParameterError(
+            f"{path}: unknown image type {suffix or '(none)'!r}; valid: {choices(IMAGE_SUFFIXES)}"
+        )
 
 
 def progress_bar(total: int, desc: str, enabled: bool = True):

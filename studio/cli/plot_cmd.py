@@ -22,8 +22,16 @@ def add_parser(sub) -> None:
     )
     p.add_argument("library", type=Path, help="library file written by 'studio fit'")
     p.add_argument("--grasp", required=True, help="grasp label")
-    p.add_argument("--recording", type=Path, action="append", default=[], help="a .mcap recording to draw as original (repeatable)")
-    p.add_argument("--data", type=Path, help="dataset folder: draw every demonstration of the grasp")
+    p.add_argument(
+        "--recording",
+        type=Path,
+        action="append",
+        default=[],
+        help="a .mcap recording to draw as original (repeatable)",
+    )
+    p.add_argument(
+        "--data", type=Path, help="dataset folder: draw every demonstration of the grasp"
+    )
     p.add_argument("--out", type=Path, required=True, help="image file (.png, .svg, .pdf)")
     p.add_argument("--json", action="store_true", help="print one JSON document")
     p.set_defaults(func=run)
@@ -46,7 +54,9 @@ def run(args: argparse.Namespace) -> int:
     prim = lib[args.grasp]
     originals = [read_recording(p) for p in args.recording]
     if args.data:
-        originals += [r for r in load_dataset(args.data).recordings.values() if r.label == args.grasp]
+        originals += [
+            r for r in load_dataset(args.data).recordings.values() if r.label == args.grasp
+        ]
     kin = KinematicsCache()
     tips = [normalised_demo(r, kin, prim.n_steps)[0] for r in originals]
     t_steps = step_times(prim.n_steps)
@@ -62,16 +72,23 @@ def run(args: argparse.Namespace) -> int:
             ax.plot(t_fine, model[f, :, c], color="blue", lw=1.6)
             for tc in centers[f]:
                 ax.axvline(tc, color="0.7", lw=0.6, ls=":")
-            ax.plot(centers[f], prim.fingertip_model_.output_centers_[f, :, c] * 1e3, "o",
-                    color="blue", ms=3)
+            ax.plot(
+                centers[f],
+                prim.fingertip_model_.output_centers_[f, :, c] * 1e3,
+                "o",
+                color="blue",
+                ms=3,
+            )
             if f == 0:
                 ax.set_title(coord)
             if c == 0:
                 ax.set_ylabel(f"{finger} [mm]")
     for ax in axes[-1]:
         ax.set_xlabel("time step")
-    fig.suptitle(f"{args.grasp}: original (red, {len(tips)} demonstrations) and TS model (blue), "
-                 f"c = {centers.shape[1]}")
+    fig.suptitle(
+        f"{args.grasp}: original (red, {len(tips)} demonstrations) and TS model (blue), "
+        f"c = {centers.shape[1]}"
+    )
     fig.tight_layout()
     args.out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.out, dpi=90)

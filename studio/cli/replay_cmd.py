@@ -1,4 +1,5 @@
-"""``studio replay GRASP --models LIB.json --out FILE.mcap``: a learned grasp on the simulated hand."""
+"""``studio replay GRASP --models LIB.json --out FILE.mcap``: a learned grasp on the
+simulated hand."""
 
 from __future__ import annotations
 
@@ -20,10 +21,28 @@ def add_parser(sub) -> None:
     )
     p.add_argument("grasp", help="grasp label in the library")
     p.add_argument("--models", type=Path, required=True, help="library written by 'studio fit'")
-    p.add_argument("--speed", type=float, default=1.0, help="speed factor 0.25 to 4 (default 1: the demonstrations' mean duration)")
-    p.add_argument("--reverse", action="store_true", help="play backwards: open the hand (not simulated against the object)")
-    p.add_argument("--object", dest="object_label", help="demo grasp whose object to use (default: the grasp's own; needed for grasps outside the demo catalogue)")
-    p.add_argument("--no-sim", action="store_true", help="skip MuJoCo: write the IK joint trajectory only")
+    p.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        help="speed factor 0.25 to 4 (default 1: the demonstrations' mean duration)",
+    )
+    p.add_argument(
+        "--reverse",
+        action="store_true",
+        help="play backwards: open the hand (not simulated against the object)",
+    )
+    p.add_argument(
+        "--object",
+        dest="object_label",
+        help=(
+            "demo grasp whose object to use (default: the grasp's own; "
+            "needed for grasps outside the demo catalogue)"
+        ),
+    )
+    p.add_argument(
+        "--no-sim", action="store_true", help="skip MuJoCo: write the IK joint trajectory only"
+    )
     p.add_argument("--out", type=Path, required=True, help="MCAP file to write")
     p.add_argument("--json", action="store_true", help="print one JSON document")
     p.set_defaults(func=run)
@@ -38,10 +57,21 @@ def run(args: argparse.Namespace) -> int:
 
     lib = GraspLibrary.load(args.models)
     prim = lib[args.grasp]
-    result = replay_primitive(prim, args.speed, args.reverse, args.object_label, simulate=not args.no_sim)
-    summary = {"grasp": args.grasp, "speed": args.speed, "reverse": args.reverse, **result.to_dict()}
+    result = replay_primitive(
+        prim, args.speed, args.reverse, args.object_label, simulate=not args.no_sim
+    )
+    summary = {
+        "grasp": args.grasp,
+        "speed": args.speed,
+        "reverse": args.reverse,
+        **result.to_dict(),
+    }
     rec = Recording(
-        t=result.t, q=result.q, label=args.grasp, subject="replay", source=str(args.models),
+        t=result.t,
+        q=result.q,
+        label=args.grasp,
+        subject="replay",
+        source=str(args.models),
         extra={"replay": summary},
     )
     write_recording(args.out, rec)
@@ -50,12 +80,24 @@ def run(args: argparse.Namespace) -> int:
         print_json(summary)
         return 0
     closing = summary["duration_s"] - summary["motion_s"]
-    print(f"{args.grasp}: motion {summary['motion_s']:.2f} s at speed {args.speed:g}"
-          f"{' backwards' if args.reverse else ''}"
-          + (f" + {closing:.2f} s closing until contact" if closing > 1e-9 else "")
-          + f", IK error {result.ik_error_mm:.3f} mm -> {args.out}")
+    print(
+        f"{args.grasp}: motion {summary['motion_s']:.2f} s at speed {args.speed:g}"
+        f"{' backwards' if args.reverse else ''}"
+        + (f" + {closing:.2f} s closing until contact" if closing > 1e-9 else "")
+        + f", IK error {result.ik_error_mm:.3f} mm -> {args.out}"
+    )
     if result.object_label and not args.reverse and not args.no_sim:
-        rows = [[f, "yes" if result.contact_time[f] is not None else "no",
-                 "" if result.contact_time[f] is None else f"{result.contact_time[f]:.3f}"] for f in FINGERS]
-        print_table(["finger", "touched", "contact time [s]"], rows, title=f"object of '{result.object_label}'")
+        rows = [
+            [
+                f,
+                "yes" if result.contact_time[f] is not None else "no",
+                "" if result.contact_time[f] is None else f"{result.contact_time[f]:.3f}",
+            ]
+            for f in FINGERS
+        ]
+        print_table(
+            ["finger", "touched", "contact time [s]"],
+            rows,
+            title=f"object of '{result.object_label}'",
+        )
     return 0

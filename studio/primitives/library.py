@@ -20,8 +20,9 @@ from __future__ import annotations
 
 import json
 from collections import defaultdict
+from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any
 
 import numpy as np
 
@@ -70,7 +71,9 @@ class GraspLibrary:
 
     def __getitem__(self, label: str) -> GraspPrimitive:
         if label not in self.primitives:
-            raise ParameterError(f"no grasp {label!r} in the library; grasps: {choices(self.labels)}")
+            raise ParameterError(
+                f"no grasp {label!r} in the library; grasps: {choices(self.labels)}"
+            )
         return self.primitives[label]
 
     def fit(
@@ -78,7 +81,7 @@ class GraspLibrary:
         recordings: Iterable[Recording],
         kinematics: KinematicsCache | None = None,
         progress: Callable[[str], None] | None = None,
-    ) -> "GraspLibrary":
+    ) -> GraspLibrary:
         """Fit one primitive per label found in ``recordings`` (labels sorted)."""
         kinematics = kinematics or KinematicsCache()
         by_label: dict[str, list[Recording]] = defaultdict(list)
@@ -98,15 +101,21 @@ class GraspLibrary:
         return {
             "format": LIBRARY_FORMAT,
             "version": LIBRARY_VERSION,
-            "params": {"model": self.model_params, "combine": self.combine, "n_steps": self.n_steps},
+            "params": {
+                "model": self.model_params,
+                "combine": self.combine,
+                "n_steps": self.n_steps,
+            },
             "fingers": list(FINGERS),
             "grasps": {label: p.to_dict() for label, p in self.primitives.items()},
         }
 
     @classmethod
-    def from_dict(cls, doc: dict[str, Any], source: str = "library") -> "GraspLibrary":
+    def from_dict(cls, doc: dict[str, Any], source: str = "library") -> GraspLibrary:
         if not isinstance(doc, dict) or doc.get("format") != LIBRARY_FORMAT:
-            raise FormatError(f"{source}: not a grasp library (expected \"format\": \"{LIBRARY_FORMAT}\")")
+            raise FormatError(
+                f'{source}: not a grasp library (expected "format": "{LIBRARY_FORMAT}")'
+            )
         if doc.get("version") != LIBRARY_VERSION:
             raise FormatError(
                 f"{source}: library version {doc.get('version')!r} is not supported; "
@@ -120,7 +129,9 @@ class GraspLibrary:
         except StudioError:
             raise
         except (KeyError, TypeError, ValueError) as exc:
-            raise FormatError(f"{source}: malformed grasp library ({type(exc).__name__}: {exc})") from None
+            raise FormatError(
+                f"{source}: malformed grasp library ({type(exc).__name__}: {exc})"
+            ) from None
         return lib
 
     def save(self, path: str | Path) -> Path:
@@ -128,7 +139,7 @@ class GraspLibrary:
         return atomic_write_text(path, json.dumps(self.to_dict()))
 
     @classmethod
-    def load(cls, path: str | Path) -> "GraspLibrary":
+    def load(cls, path: str | Path) -> GraspLibrary:
         path = Path(path)
         try:
             doc = json.loads(path.read_text())

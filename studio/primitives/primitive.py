@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -66,7 +67,7 @@ class GraspPrimitive:
 
     def fit_arrays(
         self, tips: np.ndarray, q: np.ndarray, durations=None, lazy_joints: bool = False
-    ) -> "GraspPrimitive":
+    ) -> GraspPrimitive:
         """Fit from normalised demonstrations.
 
         Args:
@@ -112,7 +113,7 @@ class GraspPrimitive:
         self.duration_ = 1.0 if durations is None else float(np.mean(durations))
         return self
 
-    def fit(self, demos: Sequence[Recording], kinematics_for_scale) -> "GraspPrimitive":
+    def fit(self, demos: Sequence[Recording], kinematics_for_scale) -> GraspPrimitive:
         """Fit from recordings (normalised to ``n_steps`` and put through the hand model)."""
         if not demos:
             raise ParameterError(f"grasp {self.label!r}: no demonstrations to fit")
@@ -223,7 +224,7 @@ class GraspPrimitive:
             "demonstrations": self.n_demos_,
             "time_centers": np.round(m.time_centers_, 4).tolist(),
             "fingertip_rms_mm": dict(
-                zip(FINGERS, (np.asarray(m.modelling_error_) * 1e3).round(4).tolist())
+                zip(FINGERS, (np.asarray(m.modelling_error_) * 1e3).round(4).tolist(), strict=True)
             ),
             "converged": bool(np.all(m.converged_)),
         }
@@ -248,7 +249,7 @@ class GraspPrimitive:
         }
 
     @classmethod
-    def from_dict(cls, doc: dict[str, Any], model_params: dict[str, Any]) -> "GraspPrimitive":
+    def from_dict(cls, doc: dict[str, Any], model_params: dict[str, Any]) -> GraspPrimitive:
         prim = cls(doc["label"], model_params, doc["combine"], int(doc["n_steps"]))
         prim.fingertip_model_ = TimeClusterModel.from_dict(doc["fingertip_model"])
         prim.joint_model_ = TimeClusterModel.from_dict(doc["joint_model"])

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -13,7 +14,9 @@ from studio.recordings.recording import Recording
 
 
 def normalised_fingertips(
-    recordings: Sequence[Recording], n_steps: int = DEFAULT_STEPS, kinematics: KinematicsCache | None = None
+    recordings: Sequence[Recording],
+    n_steps: int = DEFAULT_STEPS,
+    kinematics: KinematicsCache | None = None,
 ) -> np.ndarray:
     """Fingertips of each recording at N normalised steps, shape (R, 5, N, 3) [m]."""
     kinematics = kinematics or KinematicsCache()

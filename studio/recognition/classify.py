@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -36,7 +36,12 @@ class Ranking:
         return self.classes[0]
 
     def to_dict(self) -> dict:
-        return {"best": self.best, "ranking": [{"grasp": c, "norm": n} for c, n in zip(self.classes, self.norms)]}
+        return {
+            "best": self.best,
+            "ranking": [
+                {"grasp": c, "norm": n} for c, n in zip(self.classes, self.norms, strict=True)
+            ],
+        }
 
 
 def matrix_norms(diff: np.ndarray, norm: str) -> np.ndarray:
@@ -70,10 +75,12 @@ def model_norms(library: GraspLibrary, V: np.ndarray, norm: str = DEFAULT_NORM) 
     return matrix_norms(models[None] - V[:, None], norm)
 
 
-def rank_norms(norms: np.ndarray, labels: Sequence[str], merger: ClassMerger | None = None) -> Ranking:
+def rank_norms(
+    norms: np.ndarray, labels: Sequence[str], merger: ClassMerger | None = None
+) -> Ranking:
     """A Ranking from one row of norms; a merged class takes its best member's norm."""
     best: dict[str, float] = {}
-    for label, value in zip(labels, norms.tolist()):
+    for label, value in zip(labels, norms.tolist(), strict=True):
         cls = merger(label) if merger else label
         best[cls] = min(value, best.get(cls, np.inf))
     order = sorted(best, key=lambda k: (best[k], k))

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Iterable, Sequence
+from collections.abc import Iterable, Sequence
 
 from studio.errors import ParameterError, choices
 
@@ -46,11 +46,14 @@ class ClassMerger:
             unknown = [g for g in group if g not in known]
             if unknown:
                 raise ParameterError(
-                    f"merge group names unknown grasp(s) {unknown}; grasps: {choices(sorted(known))}"
+                    f"merge group names unknown grasp(s) {unknown}; "
+                    f"grasps: {choices(sorted(known))}"
                 )
             twice = seen.intersection(group)
             if twice:
-                raise ParameterError(f"grasp(s) {sorted(twice)} appear in more than one merge group")
+                raise ParameterError(
+                    f"grasp(s) {sorted(twice)} appear in more than one merge group"
+                )
             seen.update(group)
             name = "+".join(group)
             for label in group:

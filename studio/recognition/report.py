@@ -3,8 +3,8 @@ matrices, and the baselines beside the TS recogniser on the same splits."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -51,7 +51,7 @@ class MethodResult:
         """Counts, shape (n_classes, n_classes): row = true class, column = predicted."""
         index = {c: i for i, c in enumerate(self.classes)}
         out = np.zeros((len(self.classes), len(self.classes)), dtype=int)
-        for t, p in zip(self.true, self.predicted):
+        for t, p in zip(self.true, self.predicted, strict=True):
             if p in index:
                 out[index[t], index[p]] += 1
         return out
@@ -69,9 +69,12 @@ class MethodResult:
         }
 
 
-def merged_result(name: str, labels: Sequence[str], predicted: Sequence[str], merger: ClassMerger,
-                  seconds: float) -> MethodResult:
-    return MethodResult(name, merger.classes, [merger(x) for x in labels], [merger(x) for x in predicted], seconds)
+def merged_result(
+    name: str, labels: Sequence[str], predicted: Sequence[str], merger: ClassMerger, seconds: float
+) -> MethodResult:
+    return MethodResult(
+        name, merger.classes, [merger(x) for x in labels], [merger(x) for x in predicted], seconds
+    )
 
 
 def table_bands(rates: dict[str, float]) -> dict[str, list[str]]:
@@ -93,7 +96,7 @@ def plot_confusions(results: Sequence[MethodResult], path, title: str = "") -> N
     n = len(results)
     k = len(results[0].classes)
     fig, axes = plt.subplots(1, n, figsize=(5.2 * n + 1, 5.2 + 0.12 * k), squeeze=False)
-    for ax, res in zip(axes[0], results):
+    for ax, res in zip(axes[0], results, strict=True):
         conf = res.confusion().astype(float)
         conf /= np.maximum(conf.sum(axis=1, keepdims=True), 1)
         ax.imshow(conf, cmap="Blues", vmin=0, vmax=1)
@@ -102,8 +105,15 @@ def plot_confusions(results: Sequence[MethodResult], path, title: str = "") -> N
         for i in range(k):
             for j in range(k):
                 if conf[i, j] >= 0.005:
-                    ax.text(j, i, f"{100 * conf[i, j]:.0f}", ha="center", va="center", fontsize=6,
-                            color="white" if conf[i, j] > 0.5 else "black")
+                    ax.text(
+                        j,
+                        i,
+                        f"{100 * conf[i, j]:.0f}",
+                        ha="center",
+                        va="center",
+                        fontsize=6,
+                        color="white" if conf[i, j] > 0.5 else "black",
+                    )
         ax.set_title(f"{res.name}: mean {100 * res.mean_rate:.1f} %")
         ax.set_xlabel("recognised as")
     axes[0][0].set_ylabel("true grasp")

@@ -14,22 +14,21 @@ No recording is ever part of a model it is tested against.
 
 from __future__ import annotations
 
-from typing import Any, Callable, Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
 from studio.errors import ParameterError, choices
 from studio.fuzzy import TimeClusterModel
 from studio.primitives import COMBINE_MODES
-from studio.primitives.normalise import step_times
 from studio.primitives.library import KinematicsCache
-from studio.primitives.normalise import normalised_demo
+from studio.primitives.normalise import normalised_demo, step_times
 from studio.primitives.primitive import FINGER_JOINT_COLUMNS
 from studio.recognition.centres import centre_matrices
 from studio.recognition.classify import NORMS, matrix_norms
 from studio.recognition.splits import make_splits
 from studio.recordings.recording import Recording
-
 
 FEATURES = ("fingertips", "joints", "both")
 """What the centre matrices hold: fingertip positions [m] (the paper's V), each finger's
@@ -63,7 +62,9 @@ class TSSplitRecogniser:
         if features not in FEATURES:
             raise ParameterError(f"unknown features {features!r}; valid: {choices(FEATURES)}")
         if combine not in COMBINE_MODES:
-            raise ParameterError(f"unknown combine mode {combine!r}; valid: {choices(COMBINE_MODES)}")
+            raise ParameterError(
+                f"unknown combine mode {combine!r}; valid: {choices(COMBINE_MODES)}"
+            )
         if norm not in NORMS:
             raise ParameterError(f"unknown norm {norm!r}; valid: {choices(NORMS)}")
         self.recordings = list(recordings)
@@ -80,7 +81,9 @@ class TSSplitRecogniser:
             blocks.append((q.transpose(0, 2, 1, 3), RAD_TO_M if features == "both" else 1.0))
         self.blocks = blocks
         # V of each recording, its blocks side by side: (R, 5, c, sum k)
-        self.V = np.concatenate([w * centre_matrices(b, self.model_params) for b, w in blocks], axis=-1)
+        self.V = np.concatenate(
+            [w * centre_matrices(b, self.model_params) for b, w in blocks], axis=-1
+        )
         self._pooled: dict[tuple[int, ...], np.ndarray] = {}
 
     def _pooled_centres(self, idx: np.ndarray) -> np.ndarray:
@@ -90,7 +93,9 @@ class TSSplitRecogniser:
             parts = []
             for traj, weight in self.blocks:
                 pooled = traj[idx].transpose(1, 0, 2, 3).reshape(5, -1, traj.shape[-1])
-                parts.append(weight * TimeClusterModel(**self.model_params).fit(t, pooled).output_centers_)
+                parts.append(
+                    weight * TimeClusterModel(**self.model_params).fit(t, pooled).output_centers_
+                )
             self._pooled[key] = np.concatenate(parts, axis=-1)
         return self._pooled[key]
 
@@ -132,7 +137,7 @@ def ts_held_out_predictions(
     splits = make_splits(rec.labels.tolist(), [r.subject for r in rec.recordings], scheme, k, seed)
     predicted: list[str] = [""] * len(rec.recordings)
     for i, (train, test) in enumerate(splits):
-        for idx, label in zip(test, rec.predict_split(train, test)):
+        for idx, label in zip(test, rec.predict_split(train, test), strict=True):
             predicted[int(idx)] = label
         if progress is not None:
             progress(i + 1, len(splits))

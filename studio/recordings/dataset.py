@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import re
 from collections import Counter, defaultdict
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable
 
 import numpy as np
 
@@ -75,7 +75,7 @@ def save_recordings(
     recordings = list(recordings)
     taken = set() if overwrite else {p.name for p in folder.glob("*.mcap")}
     written: list[Path] = []
-    for rec, name in zip(recordings, unique_file_names(recordings, taken)):
+    for rec, name in zip(recordings, unique_file_names(recordings, taken), strict=True):
         written.append(write_recording(folder / name, rec))
         if progress is not None:
             progress(1)
@@ -110,7 +110,11 @@ def summarize(recordings: dict[str, Recording]) -> dict:
         labels[label] = {
             "recordings": len(rs),
             "subjects": dict(sorted(Counter(r.subject for r in rs).items())),
-            "duration_s": {"min": float(dur.min()), "mean": float(dur.mean()), "max": float(dur.max())},
+            "duration_s": {
+                "min": float(dur.min()),
+                "mean": float(dur.mean()),
+                "max": float(dur.max()),
+            },
         }
     rates = np.array([r.sample_rate for r in recs]) if recs else np.zeros(0)
     sensors = sorted({s for r in recs for s in (r.sensor_names or ())})

@@ -5,8 +5,8 @@ Layout of a file written by :func:`write_recording`:
 - ``/hand/joint_states`` (``foxglove.JointStates``, JSON): joint angles [rad] per sample,
   with the exact sample time in ``sample_time`` [s];
 - ``/tf`` (``foxglove.FrameTransforms``, JSON): each fingertip frame in the hand base frame
-  ``hand_base``, at most 30 Hz (positions rounded to 10 um and quaternions to 1e-6, display only: they are recomputed from the
-  joint angles, never read back);
+  ``hand_base``, at most 30 Hz (positions rounded to 10 um and quaternions to 1e-6, display
+  only: they are recomputed from the joint angles, never read back);
 - ``/glove/raw`` (``studio.GloveSamples``, JSON): raw glove channels, if the recording has them;
 - metadata ``studio.recording`` (label, subject, demo_index, glove, source, hand_scale,
   joint_names, sensor_names as JSON strings), ``studio.calibration`` and ``studio.extra``.
@@ -18,8 +18,8 @@ arrays and metadata (JSON floats round-trip exactly).
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 from mcap.reader import make_reader
@@ -90,7 +90,9 @@ def _write(stream, rec: Recording, frames_fn: FramesFn | None, frames_rate_hz: f
     for k in range(rec.n_samples):  # one message per sample: the file format needs it
         ns = int(log_ns[k])
         stamp = _stamp(ns)
-        joints = [{"name": n, "position": v} for n, v in zip(rec.joint_names, q_list[k])]
+        joints = [
+            {"name": n, "position": v} for n, v in zip(rec.joint_names, q_list[k], strict=True)
+        ]
         msg = {"timestamp": stamp, "joints": joints, "sample_time": t_list[k]}
         writer.add_message(ids[TOPIC_JOINTS], ns, json.dumps(msg).encode(), ns, k)
         if raw_list is not None:
@@ -102,12 +104,14 @@ def _write(stream, rec: Recording, frames_fn: FramesFn | None, frames_rate_hz: f
                     "timestamp": stamp,
                     "parent_frame_id": BASE_FRAME,
                     "child_frame_id": f"{finger}_tip",
-                    "translation": dict(zip("xyz", pos[f][k])),
-                    "rotation": dict(zip("xyzw", quat[f][k])),
+                    "translation": dict(zip("xyz", pos[f][k], strict=True)),
+                    "rotation": dict(zip("xyzw", quat[f][k], strict=True)),
                 }
                 for f, finger in enumerate(FINGERS)
             ]
-            writer.add_message(ids[TOPIC_FRAMES], ns, json.dumps({"transforms": tfs}).encode(), ns, k)
+            writer.add_message(
+                ids[TOPIC_FRAMES], ns, json.dumps({"transforms": tfs}).encode(), ns, k
+            )
     meta = {k: json.dumps(v) for k, v in rec.metadata().items()}
     meta["joint_names"] = json.dumps(list(rec.joint_names))
     meta["sensor_names"] = json.dumps(None if rec.sensor_names is None else list(rec.sensor_names))
@@ -158,14 +162,18 @@ def read_recording(path: str | Path) -> Recording:
     except FileNotFoundError:
         raise FormatError(f"{path}: no such file") from None
     except Exception as exc:  # the mcap library raises many kinds on corrupt input
-        raise FormatError(f"{path}: unreadable or truncated MCAP file ({type(exc).__name__}: {exc})") from None
+        raise FormatError(
+            f"{path}: unreadable or truncated MCAP file ({type(exc).__name__}: {exc})"
+        ) from None
 
 
 def _read(stream, path: Path) -> Recording:
     reader = make_reader(stream)
     meta = {m.name: m.metadata for m in reader.iter_metadata()}
     if "studio.recording" not in meta:
-        raise FormatError(f"{path}: MCAP file has no 'studio.recording' metadata (not written by the studio?)")
+        raise FormatError(
+            f"{path}: MCAP file has no 'studio.recording' metadata (not written by the studio?)"
+        )
     info = {k: json.loads(v) for k, v in meta["studio.recording"].items() if k != "format_version"}
     joint_names = tuple(info.pop("joint_names"))
     sensor_names = info.pop("sensor_names")
@@ -176,7 +184,9 @@ def _read(stream, path: Path) -> Recording:
             t.append(body["sample_time"])
             names = tuple(j["name"] for j in body["joints"])
             if names != joint_names:
-                raise FormatError(f"{path}: sample {len(t) - 1} names joints {names}, expected {joint_names}")
+                raise FormatError(
+                    f"{path}: sample {len(t) - 1} names joints {names}, expected {joint_names}"
+                )
             q.append([j["position"] for j in body["joints"]])
         else:
             raw.append(body["values"])

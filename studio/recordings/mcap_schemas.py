@@ -12,7 +12,10 @@ import json
 TIMESTAMP = {
     "type": "object",
     "title": "time",
-    "properties": {"sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0}},
+    "properties": {
+        "sec": {"type": "integer", "minimum": 0},
+        "nsec": {"type": "integer", "minimum": 0},
+    },
 }
 
 JOINT_STATES = {

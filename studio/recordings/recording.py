@@ -163,7 +163,7 @@ class Recording:
             raise RecordingError(f"recording has no joint(s) {missing}")
         return self.q[:, [index[n] for n in names]]
 
-    def replace(self, **changes: Any) -> "Recording":
+    def replace(self, **changes: Any) -> Recording:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
 
@@ -178,7 +178,7 @@ class Recording:
             "hand_scale": self.hand_scale,
         }
 
-    def same_as(self, other: "Recording") -> bool:
+    def same_as(self, other: Recording) -> bool:
         """True when arrays and metadata are identical (bit for bit)."""
 
         def arr_eq(a, b):

@@ -16,15 +16,19 @@ import numpy as np
 from studio.demo.grasps import GRASP_LABELS
 from studio.errors import ParameterError, choices
 from studio.hand.joints import FINGERS
-from studio.primitives.primitive import GraspPrimitive
 from studio.primitives.normalise import step_times
+from studio.primitives.primitive import GraspPrimitive
 
 SPEED_RANGE = (0.25, 4.0)
 PLAYBACK_RATE_HZ = 100.0
 
 
 def playback_times(
-    n_steps: int, duration: float, speed: float = 1.0, reverse: bool = False, rate_hz: float = PLAYBACK_RATE_HZ
+    n_steps: int,
+    duration: float,
+    speed: float = 1.0,
+    reverse: bool = False,
+    rate_hz: float = PLAYBACK_RATE_HZ,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Real times [s] and the normalised model times (1..N) they evaluate.
 
@@ -114,9 +118,15 @@ def replay_primitive(
     samples = prim.joint_angles(np.linspace(1.0, prim.n_steps, 4 * prim.n_steps))
     ik = TSInverseKinematics().fit(samples).solve(targets, guesses)
     result = GraspReplay(t_real, ik.q, targets, 1e3 * ik.mean_error, float(t_real[-1]))
-    label = object_label if object_label is not None else (prim.label if prim.label in GRASP_LABELS else "")
+    label = (
+        object_label
+        if object_label is not None
+        else (prim.label if prim.label in GRASP_LABELS else "")
+    )
     if label and label not in GRASP_LABELS:
-        raise ParameterError(f"unknown object {label!r}; objects of the grasps: {choices(GRASP_LABELS)}")
+        raise ParameterError(
+            f"unknown object {label!r}; objects of the grasps: {choices(GRASP_LABELS)}"
+        )
     if not (simulate and label and not reverse):
         result.contact_time = {f: None for f in FINGERS}
         result.object_label = label if (simulate and label) else ""
