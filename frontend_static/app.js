@@ -18,6 +18,7 @@ const studio = {
   classify: null,
   // the session's grasp library as the page last learned it (a fit, fit all, a loaded session)
   library: { labels: [], params: null },
+  viewerShown: null, // {clients, ms} once the viewer's iframe is shown
 };
 window.studio = studio;
 
@@ -513,6 +514,33 @@ async function loadRecordingSource() {
 }
 
 // ------------------------------------------------------------------ the viewer
+const REVEAL_POLL_MS = 250;
+const REVEAL_SETTLE_MS = 800; // the client applies its theme, panel and camera (~0.2-0.4 s here)
+const REVEAL_GIVE_UP_MS = 20000;
+
+/**
+ * Uncover the iframe once this tab's viser client has connected (the server then sends it the
+ * theme, the minimised panel and the framed camera), so viser's own start-up screen (server
+ * controls, "Inactive") is not flashed. After REVEAL_GIVE_UP_MS it is shown whatever its state.
+ * The iframe is covered by the note, not made transparent: Chromium stops rendering an
+ * invisible iframe, and viser would apply its messages only once shown.
+ */
+async function revealWhenConnected(note) {
+  const t0 = performance.now();
+  let clients = 0;
+  while (performance.now() - t0 < REVEAL_GIVE_UP_MS) {
+    try {
+      clients = (await api("/api/viewer")).clients;
+      if (clients >= 1) break;
+    } catch (_) { /* the server is busy or restarting: ask again */ }
+    await new Promise((resolve) => setTimeout(resolve, REVEAL_POLL_MS));
+  }
+  await new Promise((resolve) => setTimeout(resolve, REVEAL_SETTLE_MS));
+  note.classList.remove("cover");
+  if (note.textContent === "Loading the 3D hand…") note.hidden = true;
+  studio.viewerShown = { clients, ms: performance.now() - t0 };
+}
+
 async function initViewer() {
   const note = $("viewer-note");
   const frame = $("viewer");
@@ -539,9 +567,12 @@ async function initViewer() {
     frame.classList.add("off");
     return;
   }
-  frame.src = info.url;
   frame.classList.remove("off");
-  note.hidden = true;
+  note.textContent = "Loading the 3D hand…";
+  note.classList.add("cover");
+  note.hidden = false;
+  frame.src = info.url;
+  revealWhenConnected(note);
   $("viewer-link").innerHTML = `<a href="${esc(info.url)}" target="_blank" rel="noopener">open</a>`;
   const proto = location.protocol === "https:" ? "wss" : "ws";
   const url = `${proto}://${location.host}/api/viewer/ws?session=${encodeURIComponent(session)}`;

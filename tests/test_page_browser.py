@@ -84,8 +84,12 @@ def test_page_loads_with_fifteen_plots_and_a_viewer(page, server):
     assert len(set(fingers)) == 15
     assert page.locator("#viewer").get_attribute("src").startswith("http://127.0.0.1:")
     assert page.locator("#grasp option").count() >= N_GRASPS
+    # the iframe stays covered until the tab's viser client connected (no start-up flash)
+    page.wait_for_function("window.studio.viewerShown !== null", timeout=30_000)
+    assert page.evaluate("window.studio.viewerShown.clients") >= 1
+    assert page.locator("#viewer-note").is_hidden()
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
-    page.wait_for_timeout(1500)  # let the 3D view draw its first frames
+    page.wait_for_timeout(500)  # let the 3D view draw a few more frames
     shot = ARTIFACTS / "studio-page.png"
     page.screenshot(path=str(shot), full_page=True)
     assert shot.stat().st_size > 20_000
