@@ -29,6 +29,7 @@ bench: $(BIN)/.installed  ## run every benchmark script
 
 lint: $(BIN)/.installed
 	$(BIN)/ruff check studio tests benchmarks
+	$(BIN)/ruff format --check studio tests benchmarks
 
 clean:
 	rm -rf $(VENV) .pytest_cache
