@@ -19,6 +19,12 @@ def write_raw_csv(path, sensor_map, raw):
     path.write_text("\n".join(rows) + "\n")
 
 
+def calibrate_args(folder, out):
+    """``studio calibrate`` on flat.csv and fist.csv in ``folder`` with the cyberglove18 map."""
+    flat, fist = str(folder / "flat.csv"), str(folder / "fist.csv")
+    return ["calibrate", "--map", "cyberglove18", "--flat", flat, "--fist", fist, "--out", str(out)]
+
+
 def test_calibrate_recovers_a_subjects_gains(tmp_path, capsys):
     nominal = load_glove_map("cyberglove18")
     # this subject's glove reads 20 % more counts per radian and 5 counts higher than nominal
@@ -37,20 +43,7 @@ def test_calibrate_recovers_a_subjects_gains(tmp_path, capsys):
     write_raw_csv(tmp_path / "flat.csv", nominal, subject.invert(np.zeros((10, 20))))
     write_raw_csv(tmp_path / "fist.csv", nominal, subject.invert(fist_q))
     out = tmp_path / "anna.json"
-    code = main(
-        [
-            "calibrate",
-            "--map",
-            "cyberglove18",
-            "--flat",
-            str(tmp_path / "flat.csv"),
-            "--fist",
-            str(tmp_path / "fist.csv"),
-            "--out",
-            str(out),
-            "--json",
-        ]
-    )
+    code = main([*calibrate_args(tmp_path, out), "--json"])
     assert code == 0
     doc = json.loads(capsys.readouterr().out)
     mcp = next(c for c in doc["channels"] if c["joint"] == "index_mcp")
@@ -69,19 +62,7 @@ def test_calibrate_flat_channel_is_a_clear_error(tmp_path, capsys):
     same = nominal.invert(np.zeros((5, 20)))
     write_raw_csv(tmp_path / "flat.csv", nominal, same)
     write_raw_csv(tmp_path / "fist.csv", nominal, same)
-    code = main(
-        [
-            "calibrate",
-            "--map",
-            "cyberglove18",
-            "--flat",
-            str(tmp_path / "flat.csv"),
-            "--fist",
-            str(tmp_path / "fist.csv"),
-            "--out",
-            str(tmp_path / "x.json"),
-        ]
-    )
+    code = main(calibrate_args(tmp_path, tmp_path / "x.json"))
     assert code == 2
     err = capsys.readouterr().err
     assert "does not change between the flat hand and the fist" in err and "thumb_rotation" in err

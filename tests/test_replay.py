@@ -84,41 +84,14 @@ def test_forward_replay_touches_and_stops(library):
 def test_replay_cli_writes_mcap(library, tmp_path, capsys):
     _, path = library
     out = tmp_path / "grasp.mcap"
-    assert (
-        main(
-            [
-                "replay",
-                "cylinder",
-                "--models",
-                str(path),
-                "--speed",
-                "2",
-                "--out",
-                str(out),
-                "--json",
-            ]
-        )
-        == 0
-    )
+    replay = ["replay", "--models", str(path)]
+    assert main([*replay, "cylinder", "--speed", "2", "--out", str(out), "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     rec = read_recording(out)
     assert rec.label == "cylinder" and rec.extra["replay"]["touched"] == doc["touched"]
     assert len(doc["touched"]) >= 3
-    assert main(["replay", "hammer", "--models", str(path), "--out", str(tmp_path / "x.mcap")]) == 2
+    assert main([*replay, "hammer", "--out", str(tmp_path / "x.mcap")]) == 2
     assert "no grasp 'hammer'" in capsys.readouterr().err
-    assert (
-        main(
-            [
-                "replay",
-                "cylinder",
-                "--models",
-                str(path),
-                "--object",
-                "teapot",
-                "--out",
-                str(tmp_path / "y.mcap"),
-            ]
-        )
-        == 2
-    )
+    teapot = [*replay, "cylinder", "--object", "teapot", "--out", str(tmp_path / "y.mcap")]
+    assert main(teapot) == 2
     assert "unknown object 'teapot'" in capsys.readouterr().err
