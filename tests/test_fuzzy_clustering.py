@@ -197,10 +197,17 @@ def test_gk_norm_matrices_satisfy_the_determinant_constraint():
 
 
 def test_gk_is_invariant_to_column_scaling():
-    z = closing_motion()
-    a = gk(z, 4, time_scale=1.0, tol=1e-10)
-    b = gk(z, 4, time_scale=10.0, tol=1e-10)
+    # Three well separated, differently shaped blobs: one optimum, so the comparison does not
+    # hinge on which of two mirror optima BLAS rounding picks (a time-symmetric closing arc
+    # has two, with the deterministic start on the saddle between them).
+    z = blobs(5) * np.array([1.0, 0.5, 2.0])
+    a = gk(z, 3, time_scale=1.0, tol=1e-10, max_iter=1000)
+    b = gk(z, 3, time_scale=10.0, tol=1e-10, max_iter=1000)
+    mm = gk(z * np.array([1.0, 1e3, 1e3]), 3, time_scale=10.0, tol=1e-10, max_iter=1000)
+    assert a.converged.all() and b.converged.all() and mm.converged.all()
     np.testing.assert_allclose(a.centers, b.centers, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(mm.centers / [1.0, 1e3, 1e3], a.centers, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(a.partition, mm.partition, atol=1e-8)
 
 
 def test_gk_regularisation_keeps_a_degenerate_cluster_finite():
