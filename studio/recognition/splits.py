@@ -10,7 +10,9 @@ Every scheme tests each recording exactly once and never on a model that saw it:
   and dealt round-robin over ``k`` folds, so every fold holds every label.
 
 Splits are plain index arrays into the caller's sequence of recordings, deterministic
-for a given seed.
+for a given seed. :func:`check_disjoint` refuses a split that has the same content (a
+duplicate recording, however it is named or labelled) in its training and its test set:
+such a test recording is recognised by a model that saw it.
 """
 
 from __future__ import annotations
@@ -20,6 +22,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from studio.errors import ParameterError, choices
+from studio.recordings.duplicates import DuplicateError, describe, duplicate_groups
+from studio.recordings.recording import Recording
 
 SCHEMES = ("loo", "loso", "kfold")
 
@@ -71,6 +75,51 @@ def make_splits(
     else:
         groups = _stratified_folds(labels, k, seed)
     return [_complement(n, test) for test in groups]
+
+
+class LeakError(DuplicateError):
+    """A split has the same recording content on both sides (train and test)."""
+
+
+def check_disjoint(
+    recordings: Sequence[Recording],
+    splits: Sequence[Split],
+    names: Sequence[str] | None = None,
+) -> None:
+    """Refuse splits where a test recording's content is also in the training set.
+
+    Two recordings are the same content when their ``content_hash`` is equal (times and
+    joint angles; names, labels and sources do not count).
+
+    Args:
+        recordings: the recordings the split indices point into.
+        splits: ``(train, test)`` index pairs (:func:`make_splits`).
+        names: optional names of the recordings (e.g. dataset ids) for the message.
+
+    Raises:
+        LeakError: naming the first such pair (label/subject/demo index and source of each),
+            the number of duplicate groups, and how to resolve it.
+    """
+    groups = duplicate_groups(recordings)
+    if not groups:
+        return
+    for fold, (train, test) in enumerate(splits):
+        in_train = np.zeros(len(recordings), dtype=bool)
+        in_train[np.asarray(train, dtype=np.intp)] = True
+        in_test = np.zeros(len(recordings), dtype=bool)
+        in_test[np.asarray(test, dtype=np.intp)] = True
+        for group in groups:
+            a = next((i for i in group if in_test[i]), None)
+            b = next((i for i in group if in_train[i]), None)
+            if a is not None and b is not None:
+                more = f"; {len(groups)} groups of duplicates in all" if len(groups) > 1 else ""
+                name_a, name_b = (names[a], names[b]) if names is not None else (None, None)
+                raise LeakError(
+                    f"split {fold}: test recording {describe(recordings[a], name_a)} has the "
+                    f"same content (times, joint angles) as training recording "
+                    f"{describe(recordings[b], name_b)}, so it would be recognised by a model "
+                    f"that saw it{more}; remove the duplicate from the dataset"
+                )
 
 
 def _complement(n: int, test: np.ndarray) -> Split:

@@ -27,7 +27,7 @@ from studio.primitives.normalise import normalised_demo, step_times
 from studio.primitives.primitive import FINGER_JOINT_COLUMNS
 from studio.recognition.centres import centre_matrices
 from studio.recognition.classify import NORMS, matrix_norms
-from studio.recognition.splits import make_splits
+from studio.recognition.splits import check_disjoint, make_splits
 from studio.recordings.recording import Recording
 
 FEATURES = ("fingertips", "joints", "both")
@@ -132,9 +132,17 @@ def ts_held_out_predictions(
     seed: int = 0,
     progress: Callable[[int, int], None] | None = None,
 ) -> list[str]:
-    """The held-out prediction of every recording, in input order."""
+    """The held-out prediction of every recording, in input order.
+
+    Raises:
+        LeakError: a split has the same content in train and test (a duplicate recording).
+    """
+    recordings = list(recordings)
+    splits = make_splits(
+        [r.label for r in recordings], [r.subject for r in recordings], scheme, k, seed
+    )
+    check_disjoint(recordings, splits)  # before the costly centre matrices
     rec = TSSplitRecogniser(recordings, model_params, combine, norm, n_steps, features)
-    splits = make_splits(rec.labels.tolist(), [r.subject for r in rec.recordings], scheme, k, seed)
     predicted: list[str] = [""] * len(rec.recordings)
     for i, (train, test) in enumerate(splits):
         for idx, label in zip(test, rec.predict_split(train, test), strict=True):

@@ -83,12 +83,18 @@ def detect_format(path: str | Path) -> str:
     )
 
 
-def _read_mcap(path: Path, errors: dict[str, str] | None = None) -> list[Recording]:
-    """One MCAP file, or every ``*.mcap`` file of a folder (sorted by name)."""
+def _read_mcap(
+    path: Path, errors: dict[str, str] | None = None, origins: list[str] | None = None
+) -> list[Recording]:
+    """One MCAP file, or every ``*.mcap`` file of a folder (sorted by name); the file of
+    each recording is appended to ``origins`` when given."""
     from studio.recordings import mcap_io  # imported only when needed
 
     if not path.is_dir():
-        return [mcap_io.read_recording(path)]
+        rec = mcap_io.read_recording(path)
+        if origins is not None:
+            origins.append(str(path))
+        return [rec]
     out = []
     for file in sorted(path.glob("*.mcap")):
         try:
@@ -97,6 +103,9 @@ def _read_mcap(path: Path, errors: dict[str, str] | None = None) -> list[Recordi
             if errors is None:
                 raise
             errors[str(file)] = str(exc)
+            continue
+        if origins is not None:
+            origins.append(str(file))
     return out
 
 
@@ -133,6 +142,7 @@ def import_path(
     format: str = "auto",
     sensor_map: SensorMap | str | Path | None = None,
     errors: dict[str, str] | None = None,
+    origins: list[str] | None = None,
     **options: Any,
 ) -> list[Recording]:
     """Import a file or folder into Recording values.
@@ -146,6 +156,10 @@ def import_path(
         errors: None to raise on the first error; a dict to record ``{item: message}`` for
             each bad file of a folder (CSV tree, MCAP folder) or bad cell (MATLAB cells) and
             import the rest. A file that cannot be imported at all still raises.
+        origins: None, or a list to which the input file of each returned recording is
+            appended, in order (an MCAP recording's ``source`` names the file it was first
+            imported from, not the ``.mcap`` file read now; for the other formats it is
+            ``source``). Messages about a recording (e.g. a duplicate) name this file.
         **options: importer options (see :data:`VALID_OPTIONS`; the aliases of
             :data:`OPTION_ALIASES` are accepted too); an option the format does not take is
             an error that lists the ones it does.
@@ -173,7 +187,7 @@ def import_path(
             f"{choices(VALID_OPTIONS[format]) or 'none'}"
         )
     if format == "mcap":
-        return _read_mcap(path, errors)
+        return _read_mcap(path, errors, origins)
     if format == "csv" and sensor_map is None:
         raise SensorMapError(
             f"{path}: CSV import needs a sensor map (which column is which joint); "
@@ -181,4 +195,7 @@ def import_path(
         )
     if format in ("csv", "matcells"):
         options["errors"] = errors
-    return _IMPORTERS[format](path, sensor_map=sensor_map, **options)
+    recs = _IMPORTERS[format](path, sensor_map=sensor_map, **options)
+    if origins is not None:
+        origins.extend(r.source or str(path) for r in recs)
+    return recs

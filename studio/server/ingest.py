@@ -5,6 +5,10 @@ dataset folder; import it with :func:`studio.recordings.importers.import_path`; 
 every recording's normalised fingertips (so kinematics problems surface now); write each as
 MCAP in the workspace (``write_recording``: temp file + rename); only then rename the files
 into the dataset folder. A failure at any step leaves the folder and the store unchanged.
+
+An upload is idempotent: a recording whose content (times, joint angles: its
+``content_hash``) is already in the dataset, or earlier in the same upload, is not added
+again; the answer names the recording that holds it. ``allow_duplicates`` keeps copies.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from studio.errors import StudioError, choices
 from studio.gloves.library import load_glove_map
 from studio.primitives.normalise import DEFAULT_STEPS, normalised_demo
 from studio.recordings.dataset import unique_file_names
+from studio.recordings.duplicates import split_new
 from studio.recordings.importers import detect_format, import_path
 from studio.recordings.mcap_io import write_recording
 from studio.recordings.recording import Recording
@@ -39,6 +44,21 @@ class ImportRequest:
     sensor_map: str | None = None
     map_file: UploadFile | None = None
     options: dict[str, Any] = field(default_factory=dict)
+    allow_duplicates: bool = False
+
+
+@dataclass
+class UploadOutcome:
+    """What an upload changed.
+
+    Attributes:
+        added: ``{file name: Recording}`` written into the dataset.
+        existing: ``{id: Recording}`` of the dataset's recordings whose content the upload
+            repeated (nothing was added for those), in upload order.
+    """
+
+    added: dict[str, Recording] = field(default_factory=dict)
+    existing: dict[str, Recording] = field(default_factory=dict)
 
 
 def _scrub(message: str, work: Path) -> str:
@@ -87,8 +107,8 @@ def _read(req: ImportRequest, work: Path, limit: int) -> list[Recording]:
     return [r.replace(source=_scrub(r.source, work)) for r in recs]
 
 
-def import_upload(store: DatasetStore, req: ImportRequest, limit: int) -> dict[str, Recording]:
-    """Import one upload into ``store``; returns ``{file name: Recording}`` of what was added.
+def import_upload(store: DatasetStore, req: ImportRequest, limit: int) -> UploadOutcome:
+    """Import one upload into ``store``: what was added, and what was already there.
 
     Raises:
         StudioError: any import or validation error (message names the uploaded file);
@@ -100,7 +120,10 @@ def import_upload(store: DatasetStore, req: ImportRequest, limit: int) -> dict[s
             normalised_demo(rec, store.kinematics, DEFAULT_STEPS)
         out = work / "out"
         out.mkdir()
-        with store.lock:
+        with store.lock:  # the duplicate check and the add are one step
+            dups = []
+            if not req.allow_duplicates:
+                recs, dups = split_new(recs, store.recordings)
             names = unique_file_names(recs, store.taken_names())
             pairs = zip(names, recs, strict=True)
             staged = [write_recording(out / name, rec) for name, rec in pairs]
@@ -116,4 +139,9 @@ def import_upload(store: DatasetStore, req: ImportRequest, limit: int) -> dict[s
                 raise
             added = dict(zip(names, recs, strict=True))
             store.add(added)
-    return added
+            existing: dict[str, Recording] = {}
+            by_hash = {r.content_hash: name[: -len(".mcap")] for name, r in added.items()}
+            for dup in dups:  # a repeat within the upload: the copy just added holds it
+                rec_id = by_hash[dup.recording.content_hash] if dup.in_batch else dup.existing
+                existing.setdefault(rec_id, store.recordings[rec_id])
+    return UploadOutcome(added, existing)

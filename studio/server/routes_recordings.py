@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, File, Form, Query, UploadFile
+from fastapi import APIRouter, File, Form, Query, Response, UploadFile
 from starlette.datastructures import UploadFile as StarletteUpload
 
 from studio.errors import ParameterError
@@ -72,9 +72,11 @@ def _options(**fields) -> dict:
     response_model=UploadResult,
     status_code=201,
     summary="upload a recording (MCAP, CSV + sensor map, NinaPro .mat)",
+    responses={200: {"description": "nothing added: the dataset holds every recording already"}},
 )
 def upload_recording(
     state: State,
+    response: Response,
     file: Annotated[UploadFile, File(description=".mcap, .csv/.txt/.tsv/.dat or NinaPro .mat")],
     format: Annotated[str, Form(description="auto, mcap, csv or ninapro")] = "auto",
     sensor_map: Annotated[
@@ -97,10 +99,17 @@ def upload_recording(
     delimiter: Annotated[
         str | None, Form(description="CSV delimiter: auto, comma, semicolon, tab, whitespace")
     ] = None,
+    allow_duplicates: Annotated[
+        bool,
+        Form(description="add recordings whose content is already in the dataset as copies"),
+    ] = False,
 ) -> UploadResult:
     """Import the file into a staging folder, validate it all, then add it to the dataset.
 
-    A failure of any part leaves the dataset folder and the recordings unchanged.
+    A failure of any part leaves the dataset folder and the recordings unchanged. An upload
+    is idempotent: a recording whose content (times, joint angles) is already in the
+    dataset is not added again but answered in ``existing`` (201 when something was added,
+    200 when nothing was); ``allow_duplicates`` adds copies instead.
     """
     if not isinstance(map_file, StarletteUpload):
         map_file = None  # an empty form field, not a file
@@ -121,11 +130,16 @@ def upload_recording(
             sample_rate=sample_rate,
             delimiter=delimiter,
         ),
+        allow_duplicates=allow_duplicates,
     )
-    added = import_upload(state.store, req, state.max_upload_bytes)
-    rows = [info(name[: -len(".mcap")], rec) for name, rec in added.items()]
-    state.events.publish("recording_added", ids=[r.id for r in rows])
-    return UploadResult(added=rows)
+    outcome = import_upload(state.store, req, state.max_upload_bytes)
+    rows = [info(name[: -len(".mcap")], rec) for name, rec in outcome.added.items()]
+    if rows:
+        state.events.publish("recording_added", ids=[r.id for r in rows])
+    else:
+        response.status_code = 200  # nothing new: the dataset already holds it all
+    existing = [info(rec_id, rec) for rec_id, rec in outcome.existing.items()]
+    return UploadResult(added=rows, existing=existing)
 
 
 @router.delete("/{rec_id}", summary="delete a recording from the dataset folder")

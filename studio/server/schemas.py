@@ -54,7 +54,15 @@ class RecordingList(BaseModel):
 
 
 class UploadResult(BaseModel):
-    added: list[RecordingInfo]
+    """``POST /api/recordings``: 201 when something was added, 200 when nothing was."""
+
+    added: list[RecordingInfo] = Field(description="recordings added to the dataset")
+    existing: list[RecordingInfo] = Field(
+        default_factory=list,
+        description="recordings of the dataset holding content the upload repeats (same "
+        "times and joint angles, whatever the label or file name): nothing was added for "
+        "them, so uploading a file again is idempotent; empty with allow_duplicates",
+    )
 
 
 class ModelParameters(_Strict):

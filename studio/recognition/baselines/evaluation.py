@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from studio.recognition.baselines.features import as_recording_list
-from studio.recognition.splits import make_splits
+from studio.recognition.splits import check_disjoint, make_splits
 
 
 @dataclass
@@ -62,10 +62,14 @@ def cross_validate(
 
     Returns:
         The predictions, accuracy per label and wall times.
+
+    Raises:
+        LeakError: a split has the same content in train and test (a duplicate recording).
     """
     recs = as_recording_list(recordings, need_labels=True)
     labels = [r.label for r in recs]
     splits = make_splits(labels, [r.subject for r in recs], scheme=scheme, k=k, seed=seed)
+    check_disjoint(recs, splits)
     predicted: list[str | None] = [None] * len(recs)
     fit_s = predict_s = 0.0
     for train, test in splits:
