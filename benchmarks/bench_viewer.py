@@ -26,12 +26,15 @@ import tempfile
 import threading
 import time
 import urllib.request
+from pathlib import Path
 
 import numpy as np
 
 from studio.hand.joints import JOINT_INDEX
 from studio.viewer import HandViewer
-from studio.viewer.probe import connect_probe, decode_window
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from viewer_probe import connect_probe, decode_window  # noqa: E402  (a test-only client)
 
 SESSION = "bench"
 TAG_JOINT = JOINT_INDEX["index_mcp"]

@@ -18,11 +18,11 @@ from studio.gloves import (
     apply_dip_coupling,
     calibrate_from_poses,
     load_glove_map,
-    recording_from_raw,
     shipped_glove_maps,
 )
 from studio.gloves.calibration import is_abduction
 from studio.hand.joints import JOINT_INDEX, JOINT_NAMES, N_JOINTS
+from studio.recordings.from_glove import recording_from_raw
 
 
 # ----------------------------------------------------------------------------- library

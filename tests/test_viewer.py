@@ -15,6 +15,7 @@ import pytest
 from fastapi.testclient import TestClient
 from scipy.spatial.transform import Rotation
 from starlette.websockets import WebSocketDisconnect
+from viewer_probe import connect_probe, decode_window
 
 from studio.errors import ParameterError
 from studio.hand.joints import FINGERS, JOINT_NAMES
@@ -27,7 +28,6 @@ from studio.viewer import DEFAULT_SESSION, HandLayout, HandViewer, ViewerError
 from studio.viewer.framing import FILL, GRASP_SWEEP, CameraPose, frame_hand, hand_corners
 from studio.viewer.latest import LatestPostures
 from studio.viewer.look import BOTTOM_MARGIN, FLOOR_Z, PAGE_ASPECT, PANEL_LABEL, page_camera
-from studio.viewer.probe import connect_probe, decode_window
 from studio.viewer.sessions import check_posture, session_from_path
 from studio.viewer.viser_access import connection_path
 

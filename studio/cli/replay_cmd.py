@@ -36,8 +36,9 @@ def add_parser(sub) -> None:
         "--object",
         dest="object_label",
         help=(
-            "demo grasp whose object to use (default: the grasp's own; "
-            "needed for grasps outside the demo catalogue)"
+            "grasp of the grasp-to-object table whose object to use, placed as in that grasp "
+            "(default: the grasp's own; needed for a grasp without an entry; add your own "
+            "objects with a catalogue file named in $STUDIO_OBJECTS, see studio.objects)"
         ),
     )
     p.add_argument(

@@ -22,8 +22,9 @@ from studio.demo.glove import cyberglove18, simulate_glove
 from studio.demo.grasps import OPEN_HAND, Grasp
 from studio.demo.operators import DURATION_SPREAD, STREAM_DEMO, STREAM_STYLE, Operator, stream
 from studio.demo.timing import joint_progress
-from studio.gloves.sensor_map import SensorMap, recording_from_raw
+from studio.gloves.sensor_map import SensorMap
 from studio.hand.joints import JOINT_INDEX, JOINT_NAMES, N_JOINTS
+from studio.recordings.from_glove import recording_from_raw
 from studio.recordings.recording import Recording
 
 FLEXION_JOINTS = np.array(

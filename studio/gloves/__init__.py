@@ -9,4 +9,3 @@ from studio.gloves.library import load_glove_map as load_glove_map
 from studio.gloves.library import shipped_glove_maps as shipped_glove_maps
 from studio.gloves.sensor_map import Channel as Channel
 from studio.gloves.sensor_map import SensorMap as SensorMap
-from studio.gloves.sensor_map import recording_from_raw as recording_from_raw

@@ -288,28 +288,3 @@ class SensorMap:
 
 
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
-
-
-def recording_from_raw(t, raw, sensor_map: SensorMap, **metadata: Any):
-    """The one path from raw glove samples to a Recording (importers and demo generator).
-
-    Args:
-        t: sample times [s], shape (n,).
-        raw: raw glove samples, shape (n, n_channels), columns in ``sensor_map`` order.
-        sensor_map: the map that calibrates them.
-        **metadata: Recording fields (label, subject, demo_index, glove, source, ...).
-
-    Returns:
-        A Recording whose ``q`` is ``sensor_map.apply(raw)``, with the raw channels kept and
-        the map stored in ``calibration``.
-    """
-    from studio.recordings.recording import Recording
-
-    q = sensor_map.apply(raw)
-    calibration = dict(metadata.pop("calibration", {}) or {})
-    calibration.setdefault("sensor_map", sensor_map.to_dict())
-    calibration.setdefault("unmeasured", list(sensor_map.unmeasured_joints()))
-    metadata.setdefault("glove", sensor_map.name)
-    return Recording(
-        t=t, q=q, raw=raw, sensor_names=sensor_map.sensor_names, calibration=calibration, **metadata
-    )

@@ -12,6 +12,8 @@ PAPER_GROUPS: tuple[tuple[str, ...], ...] = (
     ("precision_sphere", "precision_cube"),
 )
 """The paper's suggested merges, in the demo data's labels."""
+DEMO_GROUPS: tuple[tuple[str, ...], ...] = PAPER_GROUPS
+"""The merges the demo dataset suggests (``studio.demo.DEFAULT_MERGE_GROUPS``): the paper's."""
 
 
 def parse_groups(text: str | None) -> tuple[tuple[str, ...], ...]:

@@ -23,7 +23,8 @@ import numpy as np
 
 from studio.errors import FormatError, RecordingError, StudioError
 from studio.gloves.library import load_glove_map, resolve_channel_columns, resolve_column
-from studio.gloves.sensor_map import TIME_UNITS, SensorMap, recording_from_raw
+from studio.gloves.sensor_map import TIME_UNITS, SensorMap
+from studio.recordings.from_glove import recording_from_raw
 from studio.recordings.recording import Recording
 
 CSV_SUFFIXES = (".csv", ".txt", ".tsv", ".dat")

@@ -33,7 +33,8 @@ from studio.gloves.library import (
     resolve_channel_columns,
     sensor_map_from_columns,  # noqa: F401 (re-exported: part of this importer's API)
 )
-from studio.gloves.sensor_map import TIME_UNITS, SensorMap, recording_from_raw
+from studio.gloves.sensor_map import TIME_UNITS, SensorMap
+from studio.recordings.from_glove import recording_from_raw
 from studio.recordings.recording import Recording
 
 ROW_KINDS = ("subjects", "objects")

@@ -26,7 +26,8 @@ import numpy as np
 
 from studio.errors import FormatError
 from studio.gloves.library import load_glove_map, resolve_channel_columns
-from studio.gloves.sensor_map import SensorMap, recording_from_raw
+from studio.gloves.sensor_map import SensorMap
+from studio.recordings.from_glove import recording_from_raw
 from studio.recordings.matlab_cells import load_mat
 from studio.recordings.recording import Recording
 

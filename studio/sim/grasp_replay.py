@@ -5,6 +5,11 @@ Normalised time 1..N of a primitive maps to real time through the mean duration 
 demonstrations: at speed factor s the motion lasts ``duration / s``. Backward ("open the
 hand") evaluates the models from N down to 1; it is not simulated against the object (the
 hand starts in the grasp and moves away from it), so it reports no contacts.
+
+The object comes from the grasp-to-object table (:mod:`studio.objects`): the primitive's own
+label, or the entry named by ``object_label`` (``--object``). A forward simulated replay of
+a grasp that has no entry, with no ``object_label``, raises
+:class:`~studio.objects.MissingObjectError` listing the valid labels.
 """
 
 from __future__ import annotations
@@ -13,9 +18,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from studio.demo.grasps import GRASP_LABELS
-from studio.errors import ParameterError, choices
+from studio.errors import ParameterError
 from studio.hand.joints import FINGERS
+from studio.objects.catalogue import catalogue, missing_object
 from studio.primitives.normalise import step_times
 from studio.primitives.primitive import GraspPrimitive
 
@@ -92,6 +97,18 @@ class GraspReplay:
         }
 
 
+def _object_label(grasp: str, object_label: str | None, needed: bool) -> str:
+    """The table label whose object a replay uses ('' for none: not simulated)."""
+    table = catalogue()
+    if object_label is not None:
+        return table.object_for(grasp, object_label).label
+    if grasp in table.grasps:
+        return grasp
+    if needed:
+        raise missing_object(grasp, table.labels)
+    return ""
+
+
 def replay_primitive(
     prim: GraspPrimitive,
     speed: float = 1.0,
@@ -105,12 +122,19 @@ def replay_primitive(
         prim: a fitted grasp primitive.
         speed: speed factor in [0.25, 4].
         reverse: play backwards (open the hand; never simulated against the object).
-        object_label: catalogue grasp whose object to grasp (default: the primitive's own
-            label when the catalogue has it).
+        object_label: label of the grasp-to-object table whose object to grasp, placed as
+            in that grasp (default: the primitive's own label).
         simulate: run MuJoCo (forward only).
+
+    Raises:
+        ParameterError: ``object_label`` is not a label of the table.
+        MissingObjectError: a forward simulated replay of a grasp without an entry in the
+            table and no ``object_label`` (the message asks for ``--object``).
     """
     from studio.ik import TSInverseKinematics
     from studio.sim.replay import replay
+
+    label = _object_label(prim.label, object_label, needed=simulate and not reverse)
 
     t_real, t_model = playback_times(prim.n_steps, prim.duration_, speed, reverse)
     targets = prim.fingertips(t_model)
@@ -118,15 +142,6 @@ def replay_primitive(
     samples = prim.joint_angles(np.linspace(1.0, prim.n_steps, 4 * prim.n_steps))
     ik = TSInverseKinematics().fit(samples).solve(targets, guesses)
     result = GraspReplay(t_real, ik.q, targets, 1e3 * ik.mean_error, float(t_real[-1]))
-    label = (
-        object_label
-        if object_label is not None
-        else (prim.label if prim.label in GRASP_LABELS else "")
-    )
-    if label and label not in GRASP_LABELS:
-        raise ParameterError(
-            f"unknown object {label!r}; objects of the grasps: {choices(GRASP_LABELS)}"
-        )
     if not (simulate and label and not reverse):
         result.contact_time = {f: None for f in FINGERS}
         result.object_label = label if (simulate and label) else ""

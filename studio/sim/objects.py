@@ -1,6 +1,6 @@
-"""Primitive geometry of the objects the demo grasps are performed on.
+"""Primitive geometry of the objects of the catalogue (:mod:`studio.objects`).
 
-Every :class:`~studio.demo.grasps.GraspObject` kind becomes a few MuJoCo primitives
+Every :class:`~studio.objects.GraspObject` kind becomes a few MuJoCo primitives
 (sphere, cylinder, box) in one object frame, written once as :class:`ObjectPart` records.
 The same parts give both the MJCF body (for the scene) and an analytic signed distance
 (for the placement fit), so the two agree by construction.
@@ -24,8 +24,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from studio.demo.grasps import GraspObject
 from studio.errors import ParameterError, choices
+from studio.objects.catalogue import OBJECT_KINDS as OBJECT_KINDS  # the kinds are data
+from studio.objects.catalogue import GraspObject
 
 OBJECT_BODY = "object"
 """Name of the object's body in the MJCF and the scene."""
@@ -138,17 +139,6 @@ def object_parts(obj: GraspObject) -> tuple[ObjectPart, ...]:
     return _axial_parts(obj)
 
 
-OBJECT_KINDS = (
-    "cylinder",
-    "bottle",
-    "hammer_handle",
-    "screwdriver",
-    "ball",
-    "cube",
-    "plane",
-    "can",
-    "pen",
-)
 AXIAL_KINDS = ("cylinder", "bottle", "hammer_handle", "screwdriver", "can", "pen")
 """Kinds whose object frame ``+z`` is the object's axis."""
 

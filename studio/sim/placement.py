@@ -8,7 +8,8 @@ Rule (:func:`place_object`):
 1. Forward kinematics of the final posture (:class:`~studio.hand.HandKinematics`) gives
    each fingertip's pad: the centre of the distal capsule's end sphere, ``tip - r z_tip``,
    its radius ``r`` and its normal ``x_tip`` (the side the finger flexes towards).
-2. The grasp's rule (:data:`~studio.sim.placement_rules.PLACEMENT_RULES`) names the
+2. The grasp's rule (its ``placement`` in the grasp-to-object table, :mod:`studio.objects`;
+   :mod:`~studio.sim.placement_rules`) names the
    contact fingers, whether the palm touches (power grasps) and the initial orientation
    (PCA of the pads, a pad normal, thumb-to-fingers; documented in that module); the
    initial position is the contact pads pushed along their normals by ``r`` + grip depth.
@@ -31,11 +32,11 @@ import mujoco  # type: ignore[import-untyped]
 import numpy as np
 from scipy.spatial.transform import Rotation  # type: ignore[import-untyped]
 
-from studio.demo.grasps import Grasp, grasp_by_label
 from studio.errors import ParameterError
 from studio.hand.joints import FINGERS
 from studio.hand.kinematics import HandKinematics
 from studio.hand.quaternions import wxyz_from_matrix, xyzw_from_wxyz
+from studio.objects.catalogue import Grasp, grasp_by_label
 from studio.sim.objects import signed_distance
 from studio.sim.placement_fit import (
     CLOSING_PROBE,
@@ -44,7 +45,7 @@ from studio.sim.placement_fit import (
     PlacementProblem,
     fit_pose,
 )
-from studio.sim.placement_rules import initial_pose, placement_rule
+from studio.sim.placement_rules import initial_pose
 from studio.sim.scene import Scene, build_scene
 from studio.sim.trajectory import FLEXION
 
@@ -171,7 +172,7 @@ def place_object(
     """Solve for the object pose of a grasp (the rule in the module docstring).
 
     Args:
-        grasp: a catalogue grasp or its label.
+        grasp: a grasp of the table (:mod:`studio.objects`) or its label.
         hand_scale: hand-size factor (the object keeps its size).
         final_posture: final joint angles [rad], shape (20,); default the catalogue's.
         pregrasp_posture: pre-grasp joint angles [rad], shape (20,); default the catalogue's.
@@ -191,7 +192,7 @@ def place_object(
         raise ParameterError(
             f"postures must have shape (20,) [rad]; got {final.shape}, {pregrasp.shape}"
         )
-    rule = placement_rule(grasp.label)
+    rule = grasp.placement
     kinematics = HandKinematics(scale=hand_scale)
     centres, radii, normals = fingertip_pads(kinematics, final)
     position0, rotation0 = initial_pose(grasp, rule, centres, radii, normals)

@@ -31,8 +31,8 @@ import numpy as np
 from scipy.optimize import least_squares  # type: ignore[import-untyped]
 from scipy.spatial.transform import Rotation  # type: ignore[import-untyped]
 
-from studio.demo.grasps import GraspObject
 from studio.hand.joints import FINGERS
+from studio.objects.catalogue import GraspObject
 from studio.sim.objects import signed_distance
 
 ROTATION_WEIGHT = 0.02

@@ -1,5 +1,8 @@
 """Per-grasp placement rules: which fingers touch, palm contact, initial object orientation.
 
+The rules are data: each entry of the grasp-to-object table (:mod:`studio.objects`) has its
+``placement``; this module turns one into the fit's starting pose.
+
 Orientation rules (``PlacementRule.orientation``), from the final posture's fingertip
 pads (see :func:`studio.sim.placement.fingertip_pads`):
 
@@ -21,13 +24,12 @@ The object frame's +x is then the palm normal (+x of the base) made orthogonal t
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-from studio.demo.grasps import Grasp
 from studio.errors import ParameterError, choices
 from studio.hand.joints import FINGERS
+from studio.objects.catalogue import Grasp, catalogue, shipped_catalogue
+from studio.objects.catalogue import PlacementRule as PlacementRule
 from studio.sim.objects import grip_depth
 
 ALL_FINGERS = FINGERS
@@ -35,58 +37,20 @@ LONG_FINGERS = ("index", "middle", "ring", "pinkie")
 THUMB_INDEX_MIDDLE = ("index", "middle", "thumb")
 _PALM_CENTRE = np.array([0.0, 0.0, 0.045])
 
-
-@dataclass(frozen=True)
-class PlacementRule:
-    """How one grasp's object is placed.
-
-    Attributes:
-        contact_fingers: fingers whose final pads should lie on the object's surface.
-        palm_contact: whether the palm touches the object (power grasps).
-        orientation: ``"finger_line"``, ``"pad_plane_normal"``, ``"pad_normal"``,
-            ``"pinch"`` or ``"free"`` (module docstring).
-        axis_hint: direction (base frame) the object's +z should roughly point to, shape
-            (3,), or None for the rule's default.
-    """
-
-    contact_fingers: tuple[str, ...]
-    palm_contact: bool
-    orientation: str
-    axis_hint: tuple[float, float, float] | None = None
-
-
-_POWER_AXIAL = PlacementRule(ALL_FINGERS, True, "finger_line", (0.0, 1.0, 0.0))
 PLACEMENT_RULES: dict[str, PlacementRule] = {
-    "cylinder": _POWER_AXIAL,
-    "big_bottle": _POWER_AXIAL,
-    "small_bottle": _POWER_AXIAL,
-    "hammer": _POWER_AXIAL,
-    "screwdriver": _POWER_AXIAL,
-    "small_ball": PlacementRule(ALL_FINGERS, True, "free"),
-    "big_ball": PlacementRule(ALL_FINGERS, True, "free"),
-    "precision_sphere": PlacementRule(THUMB_INDEX_MIDDLE, False, "free"),
-    "precision_cube": PlacementRule(THUMB_INDEX_MIDDLE, False, "pinch"),
-    # The long fingers' pads rest on the plate; the thumb stays clear of it.
-    "small_plane": PlacementRule(LONG_FINGERS, False, "pad_normal"),
-    "big_plane": PlacementRule(LONG_FINGERS, False, "pad_normal"),
-    "fingertip_small_ball": PlacementRule(ALL_FINGERS, False, "free"),
-    "fingertip_big_ball": PlacementRule(ALL_FINGERS, False, "free"),
-    # The can's top faces the palm (-x); the pads grip its rim.
-    "fingertip_can": PlacementRule(ALL_FINGERS, False, "pad_plane_normal", (-1.0, 0.0, 0.0)),
-    # The pen's back end runs towards the web between thumb and index.
-    "penholder": PlacementRule(THUMB_INDEX_MIDDLE, False, "pad_plane_normal", (0.0, 1.0, -1.0)),
+    label: grasp.placement for label, grasp in shipped_catalogue().grasps.items()
 }
-"""The rule of every catalogue grasp, by label."""
+"""The rule of every shipped catalogue grasp, by label (the data: ``studio/objects``)."""
 
 
 def placement_rule(label: str) -> PlacementRule:
-    """The placement rule of a catalogue grasp."""
-    try:
-        return PLACEMENT_RULES[label]
-    except KeyError as err:
+    """The placement rule of a grasp of the catalogue in use (:func:`studio.objects.catalogue`)."""
+    grasps = catalogue().grasps
+    if label not in grasps:
         raise ParameterError(
-            f"no placement rule for grasp {label!r}; rules exist for {choices(PLACEMENT_RULES)}"
-        ) from err
+            f"no placement rule for grasp {label!r}; rules exist for {choices(grasps)}"
+        )
+    return grasps[label].placement
 
 
 def _principal_axes(points: np.ndarray) -> np.ndarray:

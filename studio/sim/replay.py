@@ -29,9 +29,9 @@ from functools import lru_cache
 import mujoco  # type: ignore[import-untyped]
 import numpy as np
 
-from studio.demo.grasps import Grasp, GraspObject, grasp_by_label
 from studio.errors import ParameterError, choices
 from studio.hand.joints import FINGERS, finger_joint_indices
+from studio.objects.catalogue import Grasp, GraspObject, grasp_by_label
 from studio.sim.placement import ObjectPlacement, place_object
 from studio.sim.replay_result import ReplayResult
 from studio.sim.scene import DEFAULT_TIMESTEP, DEFAULT_TOUCH_MARGIN, Scene, build_scene

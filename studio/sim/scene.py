@@ -26,11 +26,11 @@ from dataclasses import dataclass
 import mujoco  # type: ignore[import-untyped]
 import numpy as np
 
-from studio.demo.grasps import GraspObject
 from studio.errors import ParameterError
 from studio.hand.generate import mjcf_from_spec
 from studio.hand.joints import FINGER_JOINTS, FINGERS, JOINT_NAMES
 from studio.hand.spec import DEFAULT_HAND, HandSpec
+from studio.objects.catalogue import GraspObject
 from studio.sim.objects import OBJECT_BODY, object_body_mjcf
 
 DEFAULT_TIMESTEP = 0.001

@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from studio.demo.grasps import Grasp, grasp_by_label
 from studio.errors import ParameterError, choices
 from studio.hand.joints import JOINT_NAMES, N_JOINTS
 from studio.hand.spec import DEFAULT_HAND
+from studio.objects.catalogue import Grasp, grasp_by_label
 
 FLEXION = np.array(
     [not (name.endswith("_abd") or name == "thumb_rot") for name in JOINT_NAMES], dtype=float

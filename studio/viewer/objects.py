@@ -1,4 +1,5 @@
-"""The object of a demo grasp as viser primitives, where the replay places it.
+"""The object of a grasp of the grasp-to-object table (:mod:`studio.objects`) as viser
+primitives, where the replay places it.
 
 Same definition as MuJoCo's: the parts of :func:`studio.sim.objects.object_parts` (MuJoCo
 sizes: sphere (r,), cylinder (r, half-length) along ``+z``, box half sizes) in the object
@@ -13,8 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from studio.demo.grasps import GRASP_LABELS, grasp_by_label
-from studio.errors import ParameterError, choices
+from studio.objects.catalogue import catalogue
 from studio.viewer.hand_layout import Visual
 
 OBJECT_NODE = "/object"
@@ -29,7 +29,7 @@ class ObjectView:
     """A placed object.
 
     Attributes:
-        label: the demo grasp whose object it is.
+        label: the grasp (table label) whose object it is.
         kind: the object kind (``"cylinder"``, ``"ball"``, ...).
         position: object frame origin in the hand base frame [m], (3,).
         wxyz: object frame orientation in the hand base frame, (4,).
@@ -44,21 +44,17 @@ class ObjectView:
 
 
 def check_label(label: object) -> str | None:
-    """The label itself if it names a demo grasp, None for None; else ParameterError."""
+    """The label itself if it names a grasp of the table, None for None; else ParameterError."""
     if label is None:
         return None
-    if not isinstance(label, str) or label not in GRASP_LABELS:
-        raise ParameterError(
-            f"unknown object {str(label)[:80]!r}; objects of the grasps: {choices(GRASP_LABELS)}"
-        )
-    return label
+    return catalogue().object_for("", label if isinstance(label, str) else str(label)).label
 
 
 def object_view(label: str, hand_scale: float = 1.0) -> ObjectView:
     """The object of grasp ``label`` and its replay placement.
 
     Args:
-        label: a demo grasp label (:data:`studio.demo.grasps.GRASP_LABELS`).
+        label: a label of the grasp-to-object table (:func:`studio.objects.grasp_labels`).
         hand_scale: the hand-size factor the placement was solved for.
 
     Raises:
@@ -67,7 +63,7 @@ def object_view(label: str, hand_scale: float = 1.0) -> ObjectView:
     from studio.sim.objects import object_parts
     from studio.sim.replay import cached_placement
 
-    grasp = grasp_by_label(str(check_label(label)))
+    grasp = catalogue().grasp(str(check_label(label)))
     placement = cached_placement(grasp.label, float(hand_scale))
     parts = []
     for part in object_parts(grasp.object):
