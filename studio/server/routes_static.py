@@ -57,7 +57,7 @@ def vendor(name: str) -> FileResponse:
 
 def merge_presets(labels: list[str]) -> dict[str, str]:
     """Named groupings of grasp labels for the classify panel: none, the paper's, the demo's."""
-    from studio.demo import DEFAULT_MERGE_GROUPS
+    from studio.recognition.merge import DEMO_GROUPS as DEFAULT_MERGE_GROUPS
     from studio.recognition.merge import PAPER_GROUPS
 
     presets = {"none": ""}
