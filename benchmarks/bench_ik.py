@@ -6,7 +6,8 @@ sessions/demo; about half a minute).
 Per grasp (all grasps of the dataset) the first demonstration (file order) is held out. On
 the other demonstrations (each resampled to 33 steps) are fitted: the TS IK
 (``TSInverseKinematics``, defaults) and a grasp primitive
-(``GraspPrimitive(label, {"n_clusters": 10}, "mean")``) whose joint-angle model q_model(t),
+(``GraspPrimitive(label, ModelSpec(n_clusters=10, combine="mean"))``) whose joint-angle
+model q_model(t),
 t = 1..33, gives every frame an initial guess. Two sets of targets, on a hand of the
 held-out demonstration's scale (which every solver uses):
 
@@ -57,12 +58,13 @@ from studio.primitives import GraspPrimitive
 from studio.primitives.library import KinematicsCache
 from studio.primitives.normalise import resample, step_times
 from studio.recordings.dataset import load_dataset
+from studio.spec import ModelSpec
 
 N_STEPS = 33
 REPEATS = 11
 TARGET_MEAN_ERROR = 1e-3  # [m]
 TARGET_SPEED_RATIO = 5.0
-PRIMITIVE_PARAMS = {"n_clusters": 10}
+PRIMITIVE_SPEC = ModelSpec(n_clusters=10, combine="mean")
 EPS_LIST = (1e-4, 2e-4, 3e-4, 5e-4, 1e-3, 2e-3)  # [m]; the first is the solvers' default
 SOLVERS = ("TS batched", "TS seq", "DLS seq", "DLS guess")
 DEFAULT_SWEEPS = TSInverseKinematics().max_sweeps
@@ -91,7 +93,7 @@ def grasp_problems(dataset: str) -> list[Problem]:
         test, train = demos[0], demos[1:]
         kinematics = HandKinematics(scale=test.hand_scale)
         q_train = np.concatenate([resample(r.t, r.q, N_STEPS) for r in train])
-        primitive = GraspPrimitive(label, PRIMITIVE_PARAMS, "mean").fit(train, cache)
+        primitive = GraspPrimitive(label, PRIMITIVE_SPEC).fit(train, cache)
         guesses = primitive.joint_angles(t)
         guess_seconds = min(_seconds(lambda p=primitive: p.joint_angles(t)) for _ in range(20))
         targets = {

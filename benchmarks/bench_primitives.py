@@ -26,9 +26,10 @@ from studio.primitives.library import KinematicsCache
 from studio.primitives.normalise import normalised_demo, step_times
 from studio.primitives.primitive import FINGER_JOINT_COLUMNS
 from studio.recordings.dataset import load_dataset
+from studio.spec import ModelSpec
 
 DEMO = Path(__file__).resolve().parents[1] / "sessions" / "demo"
-PARAMS = {"n_clusters": 10, "m": 2.0, "m_proj": 2.0, "method": "fce"}
+SPEC = ModelSpec(n_clusters=10, m=2.0, m_proj=2.0, method="fce", combine="pooled")
 N_FIT = 10  # demonstrations fitted per grasp; the others are held out
 N_STEPS = 33
 
@@ -49,11 +50,11 @@ def refit_medians(arrays, combine: str, repeats: int) -> dict[str, float]:
     """Median refit time [ms] of each grasp's primitive, in interleaved rounds."""
     times: dict[str, list[float]] = {label: [] for label in arrays}
     for label, (tips, q) in arrays.items():  # warm-up
-        GraspPrimitive(label, PARAMS, combine).fit_arrays(tips[:N_FIT], q[:N_FIT])
+        GraspPrimitive(label, SPEC.replace(combine=combine)).fit_arrays(tips[:N_FIT], q[:N_FIT])
     for _ in range(repeats):
         for label, (tips, q) in arrays.items():
             start = time.perf_counter()
-            GraspPrimitive(label, PARAMS, combine).fit_arrays(tips[:N_FIT], q[:N_FIT])
+            GraspPrimitive(label, SPEC.replace(combine=combine)).fit_arrays(tips[:N_FIT], q[:N_FIT])
             times[label].append(1e3 * (time.perf_counter() - start))
     return {label: float(np.median(t)) for label, t in times.items()}
 
@@ -83,14 +84,14 @@ def main() -> None:
         f"{os.cpu_count()} CPUs, load average {load}"
     )
     pooled = refit_medians(arrays, "pooled", args.repeats)
-    others = {c: refit_medians(arrays, c, max(args.repeats // 3, 5)) for c in COMBINE_MODES[1:]}
+    others = {c: refit_medians(arrays, c, max(args.repeats // 3, 5)) for c in ("mean", "nearest")}
     print(
         f"\nWhole primitive (fingertip + joint models), median ms over {args.repeats} refits "
         f"(mean / nearest: {max(args.repeats // 3, 5)})"
     )
     print(f"{'grasp':22s} {'pooled':>8s} {'mean':>8s} {'nearest':>8s} {'steps':>6s}")
     for label, (tips, q) in arrays.items():
-        prim = GraspPrimitive(label, PARAMS).fit_arrays(tips[:N_FIT], q[:N_FIT])
+        prim = GraspPrimitive(label, SPEC).fit_arrays(tips[:N_FIT], q[:N_FIT])
         steps = max(prim.fingertip_model_.n_iter_.max(), prim.joint_model_.n_iter_.max())
         print(
             f"{label:22s} {pooled[label]:8.2f} {others['mean'][label]:8.2f} "
@@ -107,7 +108,9 @@ def main() -> None:
         for _ in range(5):
             start = time.perf_counter()
             for label, (tips, q) in arrays.items():
-                GraspPrimitive(label, PARAMS, combine).fit_arrays(tips[:N_FIT], q[:N_FIT])
+                GraspPrimitive(label, SPEC.replace(combine=combine)).fit_arrays(
+                    tips[:N_FIT], q[:N_FIT]
+                )
             times.append(1e3 * (time.perf_counter() - start))
         print(f"{'combine=' + combine:22s} {np.median(times):8.2f}")
 
@@ -115,7 +118,7 @@ def main() -> None:
     print(f"{'grasp':22s} {'tip mm':>8s} {'held':>8s} {'joint deg':>10s} {'held':>8s}")
     rows = []
     for label, (tips, q) in arrays.items():
-        prim = GraspPrimitive(label, PARAMS).fit_arrays(tips[:N_FIT], q[:N_FIT])
+        prim = GraspPrimitive(label, SPEC).fit_arrays(tips[:N_FIT], q[:N_FIT])
         rows.append(pooled_errors(prim, tips, q))
         tip, tip_held, joint, joint_held = rows[-1]
         print(f"{label:22s} {tip:8.4f} {tip_held:8.4f} {joint:10.4f} {joint_held:8.4f}")

@@ -8,6 +8,8 @@ choices.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 
 class StudioError(Exception):
     """Root of every error raised on purpose by the studio."""
@@ -37,6 +39,23 @@ class NotFittedError(StudioError, RuntimeError):
     """A model was used before ``fit`` was called."""
 
 
-def choices(values) -> str:
+class NotFoundError(StudioError, LookupError):
+    """An unknown recording id, grasp label or session name; ``valid`` lists the known ones.
+
+    Args:
+        kind: what was looked up (``"recording"``, ``"grasp"``).
+        key: the id or label asked for.
+        valid: the ids or labels that exist.
+    """
+
+    def __init__(self, kind: str, key: str, valid: Iterable[str]) -> None:
+        self.kind = kind
+        self.key = key
+        self.valid = sorted(valid)
+        shown = choices(self.valid[:50]) + (" ..." if len(self.valid) > 50 else "")
+        super().__init__(f"unknown {kind} {key!r}; valid: {shown or 'none'}")
+
+
+def choices(values: Iterable[object]) -> str:
     """Format valid choices for an error message: ``'a', 'b', 'c'``."""
     return ", ".join(repr(v) for v in values)

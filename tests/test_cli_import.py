@@ -17,9 +17,9 @@ MAP = {
 }
 
 
-def write_csv(path, n=20, bad_row=None):
+def write_csv(path, n=20, bad_row=None, start=20):
     t = np.arange(n) / 50.0
-    lines = ["time,mcp,pip"] + [f"{t[i]:.4f},{20 + i},{30 + i}" for i in range(n)]
+    lines = ["time,mcp,pip"] + [f"{t[i]:.4f},{start + i},{30 + i}" for i in range(n)]
     if bad_row is not None:
         lines[bad_row + 1] = f"{t[bad_row]:.4f},nan,1"
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -30,7 +30,7 @@ def test_import_tree_reports_bad_files_and_keeps_good_ones(tmp_path, capsys):
     src = tmp_path / "gloves"
     write_csv(src / "cylinder" / "a.csv")
     write_csv(src / "cylinder" / "b.csv", bad_row=5)
-    write_csv(src / "hammer" / "c.csv")
+    write_csv(src / "hammer" / "c.csv", start=25)  # other content: not a duplicate of a.csv
     (tmp_path / "map.json").write_text(json.dumps(MAP))
     out = tmp_path / "sessions" / "mine"
     code = main(
@@ -53,7 +53,7 @@ def test_import_tree_reports_bad_files_and_keeps_good_ones(tmp_path, capsys):
     assert bad.endswith("b.csv") and "NaN" in msg and "mcp" in msg
     recs = load_dataset(out).recordings
     assert sorted(r.label for r in recs.values()) == ["cylinder", "hammer"]
-    rec = next(r for r in recs.values() if r.label == "hammer")
+    rec = next(r for r in recs.values() if r.label == "cylinder")
     assert rec.subject == "anna"
     np.testing.assert_allclose(
         np.degrees(rec.joint_angles(["index_mcp"])[:, 0]), 0.5 * np.arange(20, 40) - 10

@@ -22,6 +22,7 @@ from studio.primitives import GraspPrimitive
 from studio.primitives.library import KinematicsCache
 from studio.primitives.normalise import resample, step_times
 from studio.recordings.dataset import load_dataset
+from studio.spec import ModelSpec
 
 DEMO = Path(__file__).resolve().parents[1] / "sessions" / "demo"
 N_STEPS = 33
@@ -59,7 +60,7 @@ def model_guesses(grasps) -> dict[str, np.ndarray]:
     """q_model(t) (33, 20) [rad] of a primitive fitted on each grasp's demos but demo 0."""
     cache, t = KinematicsCache(), step_times(N_STEPS)
     return {
-        label: GraspPrimitive(label, {"n_clusters": 10}, "mean")
+        label: GraspPrimitive(label, ModelSpec(n_clusters=10, combine="mean"))
         .fit(grasps[label][1:], cache)
         .joint_angles(t)
         for label in ROUND_TRIP_GRASPS

@@ -13,6 +13,7 @@ from studio.recognition.classify import classify, matrix_norms, rank_norms
 from studio.recognition.merge import PAPER_GROUPS, ClassMerger, parse_groups
 from studio.recognition.ts_evaluation import ts_held_out_predictions
 from studio.recordings.dataset import load_dataset
+from studio.spec import ModelSpec
 
 DEMO = Path(__file__).resolve().parents[1] / "sessions" / "demo"
 PARAMS = {"n_clusters": 10, "m": 2.0}
@@ -67,7 +68,7 @@ def test_leave_one_operator_out_beats_the_paper(demo):
 def test_classify_ranks_all_models_true_grasp_first(demo):
     train = [r for r in demo if r.subject != "op4"]
     test = [r for r in demo if r.subject == "op4"][::6]
-    lib = GraspLibrary(PARAMS, combine="mean").fit(train)
+    lib = GraspLibrary.from_recordings(train, ModelSpec.from_legacy(PARAMS, combine="mean"))
     rankings = classify(test, lib)
     assert all(len(rk.classes) == 15 and list(rk.norms) == sorted(rk.norms) for rk in rankings)
     hits = np.mean([rk.best == r.label for rk, r in zip(rankings, test, strict=True)])

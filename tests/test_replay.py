@@ -13,6 +13,7 @@ from studio.primitives import GraspLibrary
 from studio.recordings.dataset import load_dataset
 from studio.recordings.mcap_io import read_recording
 from studio.sim.grasp_replay import playback_times, replay_primitive
+from studio.spec import ModelSpec
 
 DEMO = Path(__file__).resolve().parents[1] / "sessions" / "demo"
 
@@ -24,7 +25,7 @@ def library(tmp_path_factory):
         for r in load_dataset(DEMO).recordings.values()
         if r.label in ("cylinder", "precision_sphere")
     ]
-    lib = GraspLibrary({"n_clusters": 10}).fit(recs)
+    lib = GraspLibrary.from_recordings(recs, ModelSpec(n_clusters=10, combine="pooled"))
     path = tmp_path_factory.mktemp("lib") / "lib.json"
     lib.save(path)
     return lib, path

@@ -104,8 +104,8 @@ def test_list_get_delete(client):
 def test_upload_mcap_and_csv(client):
     mcap = (client.data_dir / "big_ball__op1__00.mcap").read_bytes()
     r = client.post("/api/recordings", files={"file": ("copy.mcap", mcap)})
-    assert r.status_code == 201, r.text
-    assert r.json()["added"][0]["id"] == "big_ball__op1__00-2"
+    assert r.status_code == 200, r.text  # the same content: the recording already there
+    assert r.json()["added"] == [] and r.json()["existing"][0]["id"] == "big_ball__op1__00"
     files = {"file": ("my grip.csv", csv_text()), "map_file": ("glove.json", json.dumps(MAP_JSON))}
     r = client.post("/api/recordings", files=files, data={"label": "pinch", "subject": "anna"})
     assert r.status_code == 201, r.text
@@ -147,6 +147,11 @@ def test_upload_ninapro(client):
 def test_fit_time_centres_and_plot_data(client, c):
     r = client.post("/api/fit", json={"label": "cylinder", "c": c, "grid": 120})
     assert r.status_code == 200, r.text
+    assert r.json()["in_library"] is False and r.json()["library"]["grasps"] == []
+    r = client.post(
+        "/api/fit", json={"label": "cylinder", "c": c, "grid": 120, "add_to_library": True}
+    )
+    assert r.status_code == 200, r.text
     body = r.json()
     centres = np.array(body["summary"]["time_centers"])
     assert centres.shape == (5, c) and np.all(np.diff(centres, axis=1) > 0)
@@ -154,12 +159,9 @@ def test_fit_time_centres_and_plot_data(client, c):
     assert np.array(plot["originals"]).shape == (6, 5, 33, 3)
     assert np.array(plot["model"]).shape == (5, 120, 3) and len(plot["grid"]) == 120
     assert len(plot["steps"]) == 33 and np.array(plot["time_centers"]).shape == (5, c)
-    assert set(body["summary"]["fingertip_rms_mm"]) == {
-        "index",
-        "middle",
-        "ring",
-        "pinkie",
-        "thumb",
+    assert body["in_library"] is True and body["library"]["grasps"] == ["cylinder"]
+    assert body["library"]["spec"]["c"] == c and body["library"]["demonstrations"] == {
+        "cylinder": 6
     }
     assert client.get("/api/models").json()["grasps"][0]["label"] == "cylinder"
     assert np.array(client.get("/api/models/cylinder").json()["centers"]).shape == (5, c, 3)
@@ -168,7 +170,9 @@ def test_fit_time_centres_and_plot_data(client, c):
 def test_sessions_keep_their_own_library(client):
     assert (
         client.post(
-            "/api/fit", json={"label": "big_ball", "c": 4}, headers={"studio-session": "tab1"}
+            "/api/fit",
+            json={"label": "big_ball", "c": 4, "add_to_library": True},
+            headers={"studio-session": "tab1"},
         ).status_code
         == 200
     )
@@ -182,7 +186,8 @@ def test_sessions_keep_their_own_library(client):
 
 def test_export_import_round_trip(client):
     for grasp in GRASPS:
-        assert client.post("/api/fit", json={"label": grasp, "c": 4}).status_code == 200
+        fit = {"label": grasp, "c": 4, "add_to_library": True}
+        assert client.post("/api/fit", json=fit).status_code == 200
     doc = client.get("/api/models/export").json()
     assert doc["format"] == "grasp-studio.library" and set(doc["grasps"]) == set(GRASPS)
     r = client.post(
@@ -199,19 +204,42 @@ def test_classify_held_out_recording(client):
     ids = [r["id"] for r in client.get("/api/recordings").json()["recordings"]]
     for grasp in GRASPS:
         train = [i for i in ids if i.startswith(grasp + "__") and i != HELD_OUT]
-        assert client.post("/api/fit", json={"recording_ids": train, "c": 10}).status_code == 200
+        fit = {"recording_ids": train, "c": 10, "add_to_library": True}
+        assert client.post("/api/fit", json=fit).status_code == 200
     r = client.post("/api/classify", data={"recording_id": HELD_OUT, "norm": "l1"})
     assert r.status_code == 200, r.text
     (res,) = r.json()
     assert res["best"] == "cylinder" and len(res["ranking"]) == 3
+    assert res["held_out"] is True and res["seen_in_training"] == []
+    assert sum(x["confidence"] for x in res["ranking"]) == pytest.approx(1.0)
     assert [x["norm"] for x in res["ranking"]] == sorted(x["norm"] for x in res["ranking"])
     mcap = (client.data_dir / f"{HELD_OUT}.mcap").read_bytes()
     r = client.post("/api/classify", files={"file": ("held.mcap", mcap)}, data={"norm": "fro"})
     assert r.status_code == 200 and r.json()[0]["best"] == "cylinder"
 
 
+def test_classify_a_library_recording_is_held_out_by_default(client):
+    fit_all = client.post("/api/fit/all", json={"c": 10})
+    assert fit_all.status_code == 200 and fit_all.json()["library"]["grasps"] == sorted(GRASPS)
+    before = client.get("/api/models/export").json()
+    one = client.post("/api/fit", json={"recording_ids": [HELD_OUT], "c": 10})
+    assert one.status_code == 200 and one.json()["in_library"] is False
+    assert client.get("/api/models/export").json() == before  # exploring is not training
+    (held,) = client.post("/api/classify", data={"recording_id": HELD_OUT}).json()
+    (seen,) = client.post(
+        "/api/classify", data={"recording_id": HELD_OUT, "in_sample": "true"}
+    ).json()
+    assert held["held_out"] is True and held["seen_in_training"] == ["cylinder"]
+    assert "refitted without" in held["answer"]
+    assert seen["held_out"] is False and "seen in training" in seen["answer"]
+    norms = {x["grasp"]: x["norm"] for x in held["ranking"]}
+    in_sample = {x["grasp"]: x["norm"] for x in seen["ranking"]}
+    assert norms["cylinder"] > in_sample["cylinder"] > 0  # held out: farther from its model
+    assert norms["big_ball"] == pytest.approx(in_sample["big_ball"], rel=1e-12)
+
+
 def test_replay_trajectory_and_contacts(client):
-    client.post("/api/fit", json={"label": "cylinder", "c": 6})
+    client.post("/api/fit", json={"label": "cylinder", "c": 6, "add_to_library": True})
     r = client.post("/api/replay", json={"grasp": "cylinder", "speed": 2.0})
     assert r.status_code == 200, r.text
     body = r.json()
@@ -291,7 +319,9 @@ def test_unknown_grasp_and_bad_parameters(client):
     error_of(client.post("/api/replay", json={"grasp": "teapot"}), 404)
     for body, field in [
         ({"label": "cylinder", "c": 1}, "c"),
-        ({"label": "cylinder", "c": 51}, "c"),
+        ({"label": "cylinder", "c": 31}, "c"),
+        ({"label": "cylinder", "c": 20, "n_steps": 12}, "n_steps"),
+        ({"label": "cylinder", "gamma": 2.0}, "gamma"),
         ({"label": "cylinder", "m": 1.0}, "m"),
         ({"label": "cylinder", "method": "kmeans"}, "method"),
         ({"label": "cylinder", "clusters": 3}, "clusters"),
@@ -300,7 +330,7 @@ def test_unknown_grasp_and_bad_parameters(client):
         r = client.post("/api/fit", json=body)
         assert field in error_of(r, 422)
         assert field in " ".join(r.json()["fields"]) or field in r.json()["error"]
-    client.post("/api/fit", json={"label": "cylinder", "c": 4})
+    client.post("/api/fit", json={"label": "cylinder", "c": 4, "add_to_library": True})
     for speed in (0.1, 5.0):
         assert "speed" in error_of(
             client.post("/api/replay", json={"grasp": "cylinder", "speed": speed}), 422
@@ -325,7 +355,7 @@ def test_bad_library_import(client):
         client.post("/api/models/import", files={"file": ("lib.json", '{"format": "x"}')}), 400
     )
     assert "lib.json" in msg
-    client.post("/api/fit", json={"label": "cylinder", "c": 4})
+    client.post("/api/fit", json={"label": "cylinder", "c": 4, "add_to_library": True})
     doc = client.get("/api/models/export").json()
     doc["grasps"]["cylinder"]["fingertip_model"] = {"n_clusters": 4}
     error_of(client.post("/api/models/import", files={"file": ("lib.json", json.dumps(doc))}), 400)

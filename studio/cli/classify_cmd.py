@@ -6,28 +6,36 @@ import argparse
 from pathlib import Path
 
 from studio.cli.output import print_json, print_table
+from studio.cli.spec_options import add_spec_options
 
 
 def add_parser(sub) -> None:
-    from studio.recognition.classify import DEFAULT_NORM, NORMS
-
     p = sub.add_parser(
         "classify",
         help="rank the grasp models of a library for recordings (norm between centre matrices)",
         description="Cluster each recording the way the library's models were clustered and "
         "rank every grasp model by the norm of eq. (12) between cluster-centre matrices, "
-        "smallest first. Recordings are .mcap files or a dataset folder.",
+        "smallest first, with a confidence per grasp (N^-2 normalised to sum 1). Held out by "
+        "default: a recording that a model was fitted on (same content, whatever its name) is "
+        "ranked against that model refitted without it; --in-sample ranks against the "
+        "library as it is and says so. Recordings are .mcap files or a dataset folder.",
     )
     p.add_argument(
         "files", nargs="+", type=Path, metavar="FILE", help=".mcap recordings or dataset folders"
     )
     p.add_argument("--models", type=Path, required=True, help="library written by 'studio fit'")
     p.add_argument(
-        "--norm",
-        choices=NORMS,
-        default=DEFAULT_NORM,
-        help=f"l1: elementwise 1-norm (the paper's), fro: Frobenius (default {DEFAULT_NORM})",
+        "--data",
+        type=Path,
+        help="the dataset the library was fitted on: needed to hold a recording out of a "
+        "pooled model (--combine pooled), by refitting it on the other demonstrations",
     )
+    p.add_argument(
+        "--in-sample",
+        action="store_true",
+        help="rank against models fitted on the recording as they are (seen in training)",
+    )
+    add_spec_options(p, groups=("recognition",))
     p.add_argument(
         "--merge",
         default="",
@@ -59,31 +67,57 @@ def load_recordings(paths: list[Path]):
 
 
 def run(args: argparse.Namespace) -> int:
+    from studio.cli.output import open_workspace
     from studio.primitives import GraspLibrary
-    from studio.recognition.classify import classify
-    from studio.recognition.merge import parse_groups
+    from studio.workspace import Workspace
 
     lib = GraspLibrary.load(args.models)
     named = load_recordings(args.files)
-    rankings = classify([r for _, r in named], lib, args.norm, parse_groups(args.merge))
+    if args.data is not None:
+        ws = open_workspace(args.data, lib)
+    else:  # pooled models can be refitted from the recordings given, if they hold them
+        ws = Workspace.of_recordings(dict(named), lib)
+    norm = args.spec_norm or lib.spec.norm
+    features = args.spec_features or lib.spec.features
+    results = ws.classify(
+        [r for _, r in named],
+        in_sample=args.in_sample,
+        norm=norm,
+        features=features,
+        merge=args.merge,
+        names=[n for n, _ in named],
+    )
     if args.json:
         print_json(
             {
                 "models": str(args.models),
-                "norm": args.norm,
-                "results": [
-                    {"recording": name, "label": rec.label, **rk.to_dict()}
-                    for (name, rec), rk in zip(named, rankings, strict=True)
-                ],
+                "norm": norm,
+                "features": features,
+                "in_sample": args.in_sample,
+                "results": [r.to_dict() for r in results],
             }
         )
         return 0
     rows = []
-    for (name, rec), rk in zip(named, rankings, strict=True):
+    for res in results:
+        rk = res.ranking
         top = ", ".join(
             f"{c} {n * 1e3:.0f}"
             for c, n in list(zip(rk.classes, rk.norms, strict=True))[: args.top]
         )
-        rows.append([name, rec.label or "?", rk.best, top])
-    print_table(["recording", "label", "recognised", f"best models ({args.norm} norm [mm])"], rows)
+        how = "seen in training" if rk.seen_in_training and not rk.held_out else "held out"
+        rows.append(
+            [res.name, res.label or "?", rk.best, f"{100 * rk.confidences[0]:.0f} %", how, top]
+        )
+    print_table(
+        ["recording", "label", "recognised", "confidence", "answer", f"best models ({norm} [mm])"],
+        rows,
+    )
+    seen = [r for r in results if r.ranking.seen_in_training]
+    if seen:
+        verb = "ranked as they are (--in-sample)" if args.in_sample else "refitted without it"
+        print(
+            f"{len(seen)} of {len(results)} recording(s) were in the library's training data: "
+            f"their grasp's model was {verb}"
+        )
     return 0

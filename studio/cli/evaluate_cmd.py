@@ -4,19 +4,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 from pathlib import Path
 
-from studio.cli.fit_cmd import add_model_options, model_params_from
 from studio.cli.output import check_image_path, print_json, print_table, progress_bar
-
-BASELINES = ("hmm", "dtw")
+from studio.cli.spec_options import add_spec_options, spec_from_args
 
 
 def add_parser(sub) -> None:
-    from studio.recognition.classify import DEFAULT_NORM, NORMS
     from studio.recognition.splits import SCHEMES
-    from studio.recognition.ts_evaluation import FEATURES
 
     p = sub.add_parser(
         "evaluate",
@@ -31,15 +26,6 @@ def add_parser(sub) -> None:
     p.add_argument("--scheme", choices=SCHEMES, default="loo", help="held-out scheme (default loo)")
     p.add_argument("--folds", type=int, default=5, help="k for --scheme kfold (default 5)")
     p.add_argument("--seed", type=int, default=0, help="seed of the k-fold shuffle (default 0)")
-    p.add_argument(
-        "--norm", choices=NORMS, default=DEFAULT_NORM, help=f"matrix norm (default {DEFAULT_NORM})"
-    )
-    p.add_argument(
-        "--features",
-        choices=FEATURES,
-        default="fingertips",
-        help="what the centre matrices hold (default fingertips)",
-    )
     p.add_argument("--merge", default="", help="merged classes: 'a,b,c;d,e' or 'paper'")
     p.add_argument(
         "--baselines", default="hmm,dtw", help="comma-separated baselines to run: hmm, dtw, or none"
@@ -52,68 +38,40 @@ def add_parser(sub) -> None:
         metavar="OUT",
         help="write the full report as JSON to OUT ('-' for stdout)",
     )
-    add_model_options(p)
+    add_spec_options(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from studio.atomic import atomic_write_text
-    from studio.errors import ParameterError, choices
-    from studio.recognition.baselines import DTWNearestNeighbour, HMMClassifier, cross_validate
-    from studio.recognition.merge import ClassMerger, parse_groups
-    from studio.recognition.report import merged_result, plot_confusions, table_bands
-    from studio.recognition.ts_evaluation import ts_held_out_predictions
-    from studio.recordings.dataset import load_dataset
+    from studio.cli.output import open_workspace
+    from studio.recognition.report import plot_confusions, table_bands
 
-    names = [b.strip() for b in args.baselines.split(",") if b.strip() and b.strip() != "none"]
-    unknown = [b for b in names if b not in BASELINES]
-    if unknown:
-        raise ParameterError(
-            f"unknown baseline(s) {unknown}; valid: {choices(BASELINES + ('none',))}"
-        )
     if args.plot:
         check_image_path(args.plot)
-    recs = list(load_dataset(args.dataset).recordings.values())
-    labels = [r.label for r in recs]
-    merger = ClassMerger(parse_groups(args.merge), sorted(set(labels)))
+    spec = spec_from_args(args)
+    ws = open_workspace(args.dataset)
+    recs = list(ws.recordings.values())
     quiet = args.json_out is not None and str(args.json_out) == "-"
-    results = []
-    t0 = time.perf_counter()
-    with progress_bar(1, "TS recognition", enabled=not quiet) as bar:
-        predicted = ts_held_out_predictions(
-            recs,
-            model_params_from(args),
+    with progress_bar(1, "held-out recognition", enabled=not quiet) as bar:
+
+        def progress(stage: str, done: int, total: int) -> None:
+            bar.set_postfix_str(stage)
+            if stage == "ts":
+                bar.total = total
+                bar.update(1)
+
+        evaluation = ws.evaluate(
+            spec,
             args.scheme,
-            args.combine,
-            args.norm,
-            args.steps,
-            args.features,
             args.folds,
             args.seed,
-            progress=lambda i, n: (setattr(bar, "total", n), bar.update(1)),
+            args.baselines.split(","),
+            args.merge,
+            progress=progress,
         )
-    results.append(merged_result("ts", labels, predicted, merger, time.perf_counter() - t0))
-    factories = {"hmm": HMMClassifier, "dtw": DTWNearestNeighbour}
-    for name in names:
-        t0 = time.perf_counter()
-        cv = cross_validate(factories[name](), recs, args.scheme, args.folds, args.seed)
-        results.append(
-            merged_result(name, cv.labels, cv.predicted, merger, time.perf_counter() - t0)
-        )
-    report = {
-        "dataset": str(args.dataset),
-        "recordings": len(recs),
-        "scheme": args.scheme,
-        "params": {
-            **model_params_from(args),
-            "combine": args.combine,
-            "norm": args.norm,
-            "features": args.features,
-            "n_steps": args.steps,
-        },
-        "merge": args.merge,
-        "results": [r.to_dict() for r in results],
-    }
+    results = list(evaluation.results)
+    report = {"dataset": str(args.dataset), **evaluation.to_dict()}
     if args.json_out is not None and str(args.json_out) != "-":
         atomic_write_text(args.json_out, json.dumps(report, indent=2))
     if args.plot:

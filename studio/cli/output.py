@@ -61,3 +61,18 @@ def progress_bar(total: int, desc: str, enabled: bool = True):
 
     enabled = enabled and sys.stderr.isatty()
     return tqdm(total=total, desc=desc, file=sys.stderr, disable=not enabled, leave=False)
+
+
+def open_workspace(dataset, library=None):
+    """A Workspace on a dataset folder for a command; every unreadable file is an error
+    (FormatError naming the files), as a command must not silently fit on part of the data."""
+    from studio.errors import FormatError
+    from studio.workspace import Workspace
+
+    ws = Workspace.open(dataset, library)
+    errors = ws.store.load_errors
+    if errors:
+        listed = "; ".join(f"{name}: {msg}" for name, msg in sorted(errors.items())[:10])
+        more = f" (and {len(errors) - 10} more)" if len(errors) > 10 else ""
+        raise FormatError(f"{dataset}: {len(errors)} unreadable file(s): {listed}{more}")
+    return ws

@@ -1,17 +1,22 @@
 """A library of grasp primitives, one per grasp label, and its versioned JSON file.
 
-File format (``"format": "grasp-studio.library"``, ``"version": 1``)::
+A library is a value: every change (a grasp fitted, another imported) makes a new library,
+so a reader never sees one half-changed. All its grasps share one :class:`ModelSpec` (and
+so the same c): :meth:`GraspLibrary.with_primitives` with another spec restarts it.
+
+File format (``"format": "grasp-studio.library"``, ``"version": 2``)::
 
     {
-      "format": "grasp-studio.library", "version": 1,
-      "params": {"model": {TimeClusterModel hyperparameters}, "combine": "pooled",
-                 "n_steps": 33},
+      "format": "grasp-studio.library", "version": 2,
+      "spec": {ModelSpec.to_dict(): "spec_version", "n_clusters", "m", ...},
       "fingers": ["index", "middle", "ring", "pinkie", "thumb"],
-      "grasps": {LABEL: {"label", "combine", "n_steps", "n_demos",
+      "grasps": {LABEL: {"label", "n_demos", "duration", "trained_on": [content hashes],
                          "fingertip_model": {TS model}, "joint_model": {TS model},
-                         "centers": V (5 x c x 3) [m], "demo_centers": (D x 5 x c x 3) [m]}}
+                         "centers": V (5 x c x 3) [m], "demo_centers": (D x 5 x c x 3) [m],
+                         "demo_joint_centers": (D x 5 x c x 4) [rad]}}
     }
 
+Version 1 files (``"params": {"model", "combine", "n_steps"}``, no provenance) still load.
 A TS model's dictionary holds its hyperparameters and learned arrays (time centres,
 projected widths, A_i, d_i, output centres); loading predicts the same values to 1e-12.
 """
@@ -20,8 +25,9 @@ from __future__ import annotations
 
 import json
 from collections import defaultdict
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -29,12 +35,13 @@ import numpy as np
 from studio.atomic import atomic_write_text
 from studio.errors import FormatError, ParameterError, StudioError, choices
 from studio.hand.joints import FINGERS
-from studio.primitives.normalise import DEFAULT_STEPS
 from studio.primitives.primitive import GraspPrimitive
 from studio.recordings.recording import Recording
+from studio.spec import ModelSpec
 
 LIBRARY_FORMAT = "grasp-studio.library"
-LIBRARY_VERSION = 1
+LIBRARY_VERSION = 2
+READABLE_VERSIONS = (1, 2)
 
 
 class KinematicsCache:
@@ -52,91 +59,152 @@ class KinematicsCache:
 
 
 class GraspLibrary:
-    """Grasp primitives by label, all built with the same parameters (and so the same c)."""
+    """Grasp primitives by label, all built with the same spec (and so the same c).
+
+    Args:
+        spec: the parameters every primitive was fitted with (default spec when None).
+        primitives: the grasps by label; each must carry the same library parameters.
+    """
 
     def __init__(
-        self,
-        model_params: dict[str, Any] | None = None,
-        combine: str = "pooled",
-        n_steps: int = DEFAULT_STEPS,
+        self, spec: ModelSpec | None = None, primitives: Mapping[str, GraspPrimitive] | None = None
     ) -> None:
-        self.model_params = dict(model_params or {})
-        self.combine = combine
-        self.n_steps = n_steps
-        self.primitives: dict[str, GraspPrimitive] = {}
+        self.spec = spec if spec is not None else ModelSpec()
+        prims = dict(primitives or {})
+        for label, prim in prims.items():
+            if not prim.spec.same_library(self.spec):
+                raise ParameterError(
+                    f"grasp {label!r} was fitted with other parameters than the library's"
+                )
+        self._primitives = prims
+
+    @property
+    def primitives(self) -> Mapping[str, GraspPrimitive]:
+        """The grasps by label (read-only)."""
+        return MappingProxyType(self._primitives)
 
     @property
     def labels(self) -> list[str]:
-        return list(self.primitives)
+        return list(self._primitives)
+
+    @property
+    def model_params(self) -> dict[str, Any]:
+        return self.spec.model_params()
+
+    @property
+    def combine(self) -> str:
+        return self.spec.combine
+
+    @property
+    def n_steps(self) -> int:
+        return self.spec.n_steps
+
+    def __len__(self) -> int:
+        return len(self._primitives)
 
     def __getitem__(self, label: str) -> GraspPrimitive:
-        if label not in self.primitives:
+        if label not in self._primitives:
             raise ParameterError(
                 f"no grasp {label!r} in the library; grasps: {choices(self.labels)}"
             )
-        return self.primitives[label]
+        return self._primitives[label]
 
-    def fit(
-        self,
+    def with_primitives(
+        self, primitives: Iterable[GraspPrimitive], spec: ModelSpec | None = None
+    ) -> tuple[GraspLibrary, bool]:
+        """A new library with ``primitives`` added (replacing grasps of the same label).
+
+        The rule of one spec per library lives here: when ``spec`` (default: the first
+        primitive's) has other library parameters than this library's, the new library
+        holds ``primitives`` only.
+
+        Returns:
+            the new library, and whether it was restarted (grasps dropped).
+        """
+        prims = list(primitives)
+        if spec is None:
+            spec = prims[0].spec if prims else self.spec
+        same = spec.same_library(self.spec)
+        kept = dict(self._primitives) if same else {}
+        kept.update({p.label: p for p in prims})
+        restarted = bool(self._primitives) and not same
+        # recognition options (norm, features) follow the newest spec
+        return GraspLibrary(spec, kept), restarted
+
+    def without(self, label: str) -> GraspLibrary:
+        """A new library without the grasp ``label``."""
+        self[label]
+        return GraspLibrary(self.spec, {k: v for k, v in self._primitives.items() if k != label})
+
+    @classmethod
+    def from_recordings(
+        cls,
         recordings: Iterable[Recording],
+        spec: ModelSpec | None = None,
         kinematics: KinematicsCache | None = None,
         progress: Callable[[str], None] | None = None,
     ) -> GraspLibrary:
         """Fit one primitive per label found in ``recordings`` (labels sorted)."""
+        spec = spec if spec is not None else ModelSpec()
         kinematics = kinematics or KinematicsCache()
         by_label: dict[str, list[Recording]] = defaultdict(list)
         for rec in recordings:
             by_label[rec.label].append(rec)
         if not by_label:
             raise ParameterError("no recordings to fit")
+        prims = {}
         for label in sorted(by_label):
-            prim = GraspPrimitive(label, self.model_params, self.combine, self.n_steps)
-            self.primitives[label] = prim.fit(by_label[label], kinematics)
+            prims[label] = GraspPrimitive(label, spec).fit(by_label[label], kinematics)
             if progress is not None:
                 progress(label)
-        return self
+        return cls(spec, prims)
 
     # ------------------------------------------------------------------ JSON
     def to_dict(self) -> dict[str, Any]:
         return {
             "format": LIBRARY_FORMAT,
             "version": LIBRARY_VERSION,
-            "params": {
-                "model": self.model_params,
-                "combine": self.combine,
-                "n_steps": self.n_steps,
-            },
+            "spec": self.spec.to_dict(),
             "fingers": list(FINGERS),
-            "grasps": {label: p.to_dict() for label, p in self.primitives.items()},
+            "grasps": {label: p.to_dict() for label, p in self._primitives.items()},
         }
 
     @classmethod
-    def from_dict(cls, doc: dict[str, Any], source: str = "library") -> GraspLibrary:
+    def from_dict(cls, doc: Any, source: str = "library") -> GraspLibrary:
         if not isinstance(doc, dict) or doc.get("format") != LIBRARY_FORMAT:
             raise FormatError(
                 f'{source}: not a grasp library (expected "format": "{LIBRARY_FORMAT}")'
             )
-        if doc.get("version") != LIBRARY_VERSION:
+        if doc.get("version") not in READABLE_VERSIONS:
             raise FormatError(
                 f"{source}: library version {doc.get('version')!r} is not supported; "
-                f"this studio reads version {LIBRARY_VERSION}"
+                f"this studio reads versions {choices(READABLE_VERSIONS)}"
             )
         try:
-            params = doc["params"]
-            lib = cls(params["model"], params["combine"], int(params["n_steps"]))
-            for label, g in doc["grasps"].items():
-                lib.primitives[label] = GraspPrimitive.from_dict(g, lib.model_params)
-        except StudioError:
-            raise
-        except (KeyError, TypeError, ValueError) as exc:
+            if doc["version"] == 1:
+                params = doc["params"]
+                spec = ModelSpec.from_legacy(
+                    params["model"], params["combine"], int(params["n_steps"])
+                )
+            else:
+                spec = ModelSpec.from_dict(doc["spec"])
+            grasps = doc["grasps"]
+            if not isinstance(grasps, dict):
+                raise FormatError(f'{source}: "grasps" must be an object')
+            prims = {label: GraspPrimitive.from_dict(g, spec) for label, g in grasps.items()}
+        except StudioError as exc:
+            if isinstance(exc, FormatError):
+                raise
+            raise FormatError(f"{source}: {exc}") from None
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
             raise FormatError(
                 f"{source}: malformed grasp library ({type(exc).__name__}: {exc})"
             ) from None
-        return lib
+        return cls(spec, prims)
 
     def save(self, path: str | Path) -> Path:
         """Write the JSON atomically (temporary file, then rename)."""
-        return atomic_write_text(path, json.dumps(self.to_dict()))
+        return atomic_write_text(path, json.dumps(self.to_dict(), allow_nan=False))
 
     @classmethod
     def load(cls, path: str | Path) -> GraspLibrary:

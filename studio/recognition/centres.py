@@ -7,20 +7,85 @@ from typing import Any
 
 import numpy as np
 
+from studio.errors import ParameterError
 from studio.fuzzy import TimeClusterModel
 from studio.primitives.library import KinematicsCache
 from studio.primitives.normalise import DEFAULT_STEPS, normalised_demo, step_times
+from studio.primitives.primitive import FINGER_JOINT_COLUMNS, GraspPrimitive
 from studio.recordings.recording import Recording
+from studio.spec import PARAM_BY_NAME
+
+FEATURES = PARAM_BY_NAME["features"].options
+"""What the centre matrices hold: fingertip positions [m] (the paper's V), each finger's
+joint angles [rad], or both (joint angles weighted by ``RAD_TO_M``)."""
+RAD_TO_M = 0.04
+"""Joint-angle weight in ``both`` [m/rad]: a phalanx length, so 1 rad counts as the
+fingertip displacement it roughly causes."""
+
+
+def feature_blocks(
+    tips: np.ndarray, q: np.ndarray, features: str
+) -> list[tuple[np.ndarray, float]]:
+    """The trajectories recognition clusters, and their weights.
+
+    Args:
+        tips: normalised fingertips [m], shape (R, 5, N, 3).
+        q: normalised joint angles [rad], shape (R, N, 20).
+        features: one of FEATURES.
+
+    Returns:
+        (trajectories (R, 5, N, k), weight) per block: fingertips (k = 3) and/or each
+        finger's joint angles (k = 4).
+    """
+    blocks = []
+    if features in ("fingertips", "both"):
+        blocks.append((tips, 1.0))
+    if features in ("joints", "both"):
+        finger_q = q[:, :, FINGER_JOINT_COLUMNS].transpose(0, 2, 1, 3)  # (R, 5, N, 4)
+        blocks.append((finger_q, RAD_TO_M if features == "both" else 1.0))
+    return blocks
+
+
+def recording_centres(
+    tips: np.ndarray, q: np.ndarray, model_params: dict[str, Any], features: str
+) -> np.ndarray:
+    """V of each recording for ``features``: its blocks side by side, (R, 5, c, sum k)."""
+    return np.concatenate(
+        [w * centre_matrices(b, model_params) for b, w in feature_blocks(tips, q, features)],
+        axis=-1,
+    )
+
+
+def primitive_centres(prim: GraspPrimitive, features: str) -> np.ndarray:
+    """Each demonstration's V of a primitive for ``features``, (D, 5, c, sum k)
+    (pooled: the pooled fit's, D = 1)."""
+    parts = []
+    if features in ("fingertips", "both"):
+        parts.append(prim.demo_centers_)
+    if features in ("joints", "both"):
+        try:
+            joint = prim.demo_joint_centers_
+        except AttributeError:
+            raise ParameterError(
+                f"grasp {prim.label!r} has no joint-angle centres (a library written by an "
+                "older studio): refit it, or use features 'fingertips'"
+            ) from None
+        parts.append((RAD_TO_M if features == "both" else 1.0) * joint)
+    return np.concatenate(parts, axis=-1)
 
 
 def normalised_fingertips(
     recordings: Sequence[Recording],
     n_steps: int = DEFAULT_STEPS,
     kinematics: KinematicsCache | None = None,
-) -> np.ndarray:
-    """Fingertips of each recording at N normalised steps, shape (R, 5, N, 3) [m]."""
+    with_joints: bool = False,
+) -> Any:
+    """Fingertips of each recording at N normalised steps, shape (R, 5, N, 3) [m]; with
+    ``with_joints`` also the joint angles (R, N, 20) [rad]."""
     kinematics = kinematics or KinematicsCache()
-    return np.stack([normalised_demo(r, kinematics, n_steps)[0] for r in recordings])
+    pairs = [normalised_demo(r, kinematics, n_steps) for r in recordings]
+    tips = np.stack([p[0] for p in pairs])
+    return (tips, np.stack([p[1] for p in pairs])) if with_joints else tips
 
 
 def centre_matrices(tips: np.ndarray, model_params: dict[str, Any], batch: int = 75) -> np.ndarray:

@@ -1,22 +1,46 @@
-"""Rank the grasp models of a library for a recording by the norm of eq. (12)."""
+"""Rank the grasp models of a library for a recording by the norm of eq. (12).
+
+Held out by default: where a grasp's model was fitted on the very recording being
+classified (recognised by ``Recording.content_hash``, so a renamed copy counts too), that
+grasp is ranked by its model without the recording - for ``combine`` mean and nearest the
+remaining demonstrations' centres, for pooled a refit of the remaining demonstrations
+(``refit``). ``in_sample=True`` ranks against the library as it is, and says so.
+
+Each ranking also gives a confidence per class that sums to 1: the fuzzy membership of the
+recording in each grasp with the clustering's own formula at m = 2 on the norms,
+``conf_l = N_l^-2 / sum_j N_j^-2`` (a merged class sums its members'). It is a reading aid,
+not a calibrated probability.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from studio.errors import ParameterError, choices
+from studio.fuzzy import memberships_from_sq_distances
 from studio.primitives.library import GraspLibrary
-from studio.recognition.centres import centre_matrices, normalised_fingertips
+from studio.primitives.primitive import GraspPrimitive
+from studio.recognition.centres import (
+    FEATURES,
+    normalised_fingertips,
+    primitive_centres,
+    recording_centres,
+)
 from studio.recognition.merge import ClassMerger
 from studio.recordings.recording import Recording
+from studio.spec import PARAM_BY_NAME
 
-NORMS = ("l1", "fro")
+NORMS = PARAM_BY_NAME["norm"].options
 """``l1``: elementwise 1-norm sum |V_model - V_grasp| (the paper writes ||.||_1);
 ``fro``: Frobenius (the paper calls its norm Euclidean)."""
-DEFAULT_NORM = "l1"
+DEFAULT_NORM = PARAM_BY_NAME["norm"].default
+
+Refit = Callable[[GraspPrimitive, str], GraspPrimitive]
+"""``refit(primitive, content_hash)``: the primitive fitted again without that recording."""
 
 
 @dataclass(frozen=True)
@@ -25,27 +49,52 @@ class Ranking:
 
     Attributes:
         classes: class names (grasp labels, or merged classes), best first.
-        norms: their norms N_l [m], same order.
+        norms: their norms N_l [m for fingertips], same order.
+        confidences: the membership of the recording in each class (sums to 1).
+        seen_in_training: grasps whose library model was fitted on this recording.
+        held_out: those grasps were ranked by their model without the recording.
+        left_out: grasps with no model left once the recording is held out (it was
+            their only demonstration).
     """
 
     classes: tuple[str, ...]
     norms: tuple[float, ...]
+    confidences: tuple[float, ...] = ()
+    seen_in_training: tuple[str, ...] = ()
+    held_out: bool = False
+    left_out: tuple[str, ...] = field(default=())
 
     @property
     def best(self) -> str:
         return self.classes[0]
 
-    def to_dict(self) -> dict:
+    @property
+    def answer(self) -> str:
+        """How the ranking was made, in words."""
+        if not self.seen_in_training:
+            return "held out: no model was fitted on this recording"
+        grasps = ", ".join(self.seen_in_training)
+        if self.held_out:
+            return f"held out: the model of {grasps} was refitted without this recording"
+        return f"seen in training: the model of {grasps} was fitted on this recording"
+
+    def to_dict(self) -> dict[str, Any]:
+        confidences = self.confidences or (float("nan"),) * len(self.classes)
         return {
             "best": self.best,
+            "held_out": self.held_out or not self.seen_in_training,
+            "seen_in_training": list(self.seen_in_training),
+            "left_out": list(self.left_out),
+            "answer": self.answer,
             "ranking": [
-                {"grasp": c, "norm": n} for c, n in zip(self.classes, self.norms, strict=True)
+                {"grasp": c, "norm": n, "confidence": p}
+                for c, n, p in zip(self.classes, self.norms, confidences, strict=True)
             ],
         }
 
 
 def matrix_norms(diff: np.ndarray, norm: str) -> np.ndarray:
-    """Norms of V differences over the last three axes (5, c, 3)."""
+    """Norms of V differences over the last three axes (5, c, k)."""
     if norm == "l1":
         return np.abs(diff).sum(axis=(-3, -2, -1))
     if norm == "fro":
@@ -53,53 +102,168 @@ def matrix_norms(diff: np.ndarray, norm: str) -> np.ndarray:
     raise ParameterError(f"unknown norm {norm!r}; valid: {choices(NORMS)}")
 
 
-def model_norms(library: GraspLibrary, V: np.ndarray, norm: str = DEFAULT_NORM) -> np.ndarray:
-    """N_l for every grasp model of the library, shape (R, L), for V of shape (R, 5, c, 3).
+def confidences(norms: np.ndarray) -> np.ndarray:
+    """Memberships ``N_l^-2 / sum_j N_j^-2`` along the last axis (a zero norm takes all)."""
+    norms = np.asarray(norms, dtype=float)
+    finite = np.isfinite(norms)
+    d2 = np.where(finite, norms, 1.0) ** 2
+    u = memberships_from_sq_distances(d2, 2.0, axis=-1)
+    u = np.where(finite, u, 0.0)
+    return u / u.sum(axis=-1, keepdims=True)
+
+
+def _norms_to_rows(rows: np.ndarray, V: np.ndarray, combine: str, norm: str) -> np.ndarray:
+    """Norms of V (R, 5, c, k) against one grasp's demo rows (D, 5, c, k): (R,)."""
+    if combine == "nearest":
+        return matrix_norms(rows[None] - V[:, None], norm).min(axis=1)
+    return matrix_norms(rows.mean(axis=0)[None] - V, norm)
+
+
+def model_norms(
+    library: GraspLibrary,
+    V: np.ndarray,
+    norm: str = DEFAULT_NORM,
+    features: str = "fingertips",
+) -> np.ndarray:
+    """N_l for every grasp model of the library, shape (R, L), for V of shape (R, 5, c, k).
 
     With ``combine="nearest"`` a model's norm is that of its nearest demonstration.
     """
     prims = [library[label] for label in library.labels]
-    c = prims[0].centers_.shape[1]
+    rows = [primitive_centres(p, features) for p in prims]
+    c = rows[0].shape[-2]
     if V.shape[-2] != c:
         raise ParameterError(f"grasp clustered with c = {V.shape[-2]} but the library has c = {c}")
-    if library.combine == "nearest":
-        d_max = max(p.demo_centers_.shape[0] for p in prims)
-        stack = np.full((len(prims), d_max) + prims[0].demo_centers_.shape[1:], np.inf)
-        for i, p in enumerate(prims):
-            stack[i, : p.demo_centers_.shape[0]] = p.demo_centers_
-        diff = stack[None] - V[:, None, None]  # (R, L, D, 5, c, 3)
-        norms = matrix_norms(np.where(np.isfinite(diff), diff, 0.0), norm)
-        norms = np.where(np.isfinite(stack[None, ..., 0, 0, 0]), norms, np.inf)
-        return norms.min(axis=2)
-    models = np.stack([p.centers_ for p in prims])  # (L, 5, c, 3)
-    return matrix_norms(models[None] - V[:, None], norm)
+    if V.shape[-1] != rows[0].shape[-1]:
+        raise ParameterError("the recording's centres and the models' hold different features")
+    combine = "nearest" if library.combine == "nearest" else "mean"
+    return np.stack([_norms_to_rows(r, V, combine, norm) for r in rows], axis=1)
 
 
 def rank_norms(
-    norms: np.ndarray, labels: Sequence[str], merger: ClassMerger | None = None
+    norms: np.ndarray,
+    labels: Sequence[str],
+    merger: ClassMerger | None = None,
+    **info: Any,
 ) -> Ranking:
-    """A Ranking from one row of norms; a merged class takes its best member's norm."""
+    """A Ranking from one row of norms (inf: no model); a merged class takes its best
+    member's norm and the sum of its members' confidences."""
+    conf = confidences(norms)
     best: dict[str, float] = {}
-    for label, value in zip(labels, norms.tolist(), strict=True):
+    share: dict[str, float] = {}
+    for label, value, p in zip(labels, norms.tolist(), conf.tolist(), strict=True):
+        if not np.isfinite(value):
+            continue
         cls = merger(label) if merger else label
         best[cls] = min(value, best.get(cls, np.inf))
+        share[cls] = share.get(cls, 0.0) + p
+    if not best:
+        raise ParameterError("no grasp model is left to rank this recording against")
     order = sorted(best, key=lambda k: (best[k], k))
-    return Ranking(tuple(order), tuple(float(best[k]) for k in order))
+    return Ranking(
+        tuple(order),
+        tuple(float(best[k]) for k in order),
+        tuple(float(share[k]) for k in order),
+        **info,
+    )
+
+
+def held_out_norms(
+    library: GraspLibrary,
+    V: np.ndarray,
+    content_hash: str,
+    norms: np.ndarray,
+    norm: str,
+    features: str,
+    refit: Refit | None,
+) -> tuple[np.ndarray, tuple[str, ...], tuple[str, ...]]:
+    """One recording's norms (L,) with every model that saw it replaced by its held-out
+    model; also the grasps that saw it and those left without a model."""
+    norms = norms.copy()
+    seen, left_out = [], []
+    for j, label in enumerate(library.labels):
+        prim = library[label]
+        if content_hash not in prim.trained_on_:
+            continue
+        seen.append(label)
+        keep = [i for i, h in enumerate(prim.trained_on_) if h != content_hash]
+        if not keep:
+            norms[j] = np.inf
+            left_out.append(label)
+            continue
+        if prim.combine == "pooled":
+            if refit is None:
+                raise ParameterError(
+                    f"grasp {label!r}'s pooled model was fitted on this recording; holding it "
+                    "out needs the other demonstrations (classify within the dataset, e.g. "
+                    "--data DATASET), or ask for the in-sample answer"
+                )
+            rows = primitive_centres(refit(prim, content_hash), features)
+        else:
+            rows = primitive_centres(prim, features)[keep]
+        combine = "nearest" if prim.combine == "nearest" else "mean"
+        norms[j] = _norms_to_rows(rows, V[None], combine, norm)[0]
+    return norms, tuple(seen), tuple(left_out)
 
 
 def classify(
     recordings: Sequence[Recording],
     library: GraspLibrary,
-    norm: str = DEFAULT_NORM,
+    norm: str | None = None,
     merge_groups: Sequence[Sequence[str]] = (),
+    features: str | None = None,
+    in_sample: bool = False,
+    refit: Refit | None = None,
+    normalised: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> list[Ranking]:
-    """Rank every grasp model of ``library`` for each recording (one vectorised batch)."""
+    """Rank every grasp model of ``library`` for each recording (one vectorised batch).
+
+    Args:
+        recordings: the recordings to classify.
+        library: the grasp models.
+        norm, features: the library spec's when None.
+        merge_groups: grasps counted as one class.
+        in_sample: rank against models fitted on the recording as they are (default:
+            held out, see the module docstring).
+        refit: refits a pooled primitive without a recording (needed to hold out a
+            recording from a pooled model).
+        normalised: the recordings' normalised fingertips (R, 5, N, 3) and joint angles
+            (R, N, 20), when the caller has them cached.
+    """
+    norm = library.spec.norm if norm is None else norm
+    features = library.spec.features if features is None else features
     if norm not in NORMS:
         raise ParameterError(f"unknown norm {norm!r}; valid: {choices(NORMS)}")
+    if features not in FEATURES:
+        raise ParameterError(f"unknown features {features!r}; valid: {choices(FEATURES)}")
     if not library.labels:
-        raise ParameterError("the library holds no grasp models")
+        raise ParameterError("the library holds no grasp models; fit or import some first")
     merger = ClassMerger(merge_groups, library.labels) if merge_groups else None
-    tips = normalised_fingertips(recordings, library.n_steps)
-    V = centre_matrices(tips, library.model_params)
-    norms = model_norms(library, V, norm)
-    return [rank_norms(row, library.labels, merger) for row in norms]
+    if normalised is None:
+        tips, q = normalised_fingertips(recordings, library.n_steps, with_joints=True)
+    else:
+        tips, q = normalised
+    V = recording_centres(tips, q, library.model_params, features)
+    base = model_norms(library, V, norm, features)
+    out = []
+    for rec, v, row in zip(recordings, V, base, strict=True):
+        if in_sample:
+            seen = tuple(
+                label for label in library.labels if rec.content_hash in library[label].trained_on_
+            )
+            out.append(rank_norms(row, library.labels, merger, seen_in_training=seen))
+            continue
+        row, seen, left_out = held_out_norms(
+            library, v, rec.content_hash, row, norm, features, refit
+        )
+        out.append(
+            rank_norms(
+                row,
+                library.labels,
+                merger,
+                seen_in_training=seen,
+                held_out=bool(seen),
+                left_out=left_out,
+            )
+        )
+    return out

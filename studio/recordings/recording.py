@@ -8,6 +8,8 @@ immutable afterwards (arrays are copied and made read-only).
 from __future__ import annotations
 
 import dataclasses
+import functools
+import hashlib
 import json
 import math
 from dataclasses import dataclass, field
@@ -177,6 +179,17 @@ class Recording:
             "source": self.source,
             "hand_scale": self.hand_scale,
         }
+
+    @functools.cached_property
+    def content_hash(self) -> str:
+        """SHA-256 (hex) of the recording's motion: sample times relative to the first,
+        the joint names and the joint angles. Metadata (label, subject, file name) is left
+        out, so a renamed or relabelled copy of the same data has the same hash."""
+        digest = hashlib.sha256()
+        digest.update(np.ascontiguousarray(self.t - self.t[0], dtype="<f8").tobytes())
+        digest.update("\0".join(self.joint_names).encode())
+        digest.update(np.ascontiguousarray(self.q, dtype="<f8").tobytes())
+        return digest.hexdigest()
 
     def same_as(self, other: Recording) -> bool:
         """True when arrays and metadata are identical (bit for bit)."""

@@ -25,8 +25,8 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from studio import __version__
 from studio.errors import StudioError
 from studio.primitives import GraspLibrary
+from studio.saved_sessions import DatasetMismatchError, SessionExistsError
 from studio.server.errors import NotFoundError, UploadTooLargeError
-from studio.server.saved_sessions import DatasetMismatchError, SessionExistsError
 from studio.server.state import StudioState
 from studio.server.uploads import BodyLimitMiddleware
 

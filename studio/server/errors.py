@@ -6,26 +6,8 @@ user, like every other error of the studio.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
-
-from studio.errors import StudioError, choices
-
-
-class NotFoundError(StudioError, LookupError):
-    """An unknown recording id or grasp label (HTTP 404); ``valid`` lists the known ones.
-
-    Args:
-        kind: what was looked up (``"recording"``, ``"grasp"``).
-        key: the id or label asked for.
-        valid: the ids or labels that exist.
-    """
-
-    def __init__(self, kind: str, key: str, valid: Iterable[str]) -> None:
-        self.kind = kind
-        self.key = key
-        self.valid = sorted(valid)
-        shown = choices(self.valid[:50]) + (" ..." if len(self.valid) > 50 else "")
-        super().__init__(f"unknown {kind} {key!r}; valid: {shown or 'none'}")
+from studio.errors import NotFoundError as NotFoundError
+from studio.errors import StudioError
 
 
 class UploadTooLargeError(StudioError):

@@ -1,9 +1,9 @@
-"""``/api/fit`` and ``/api/models``: fit grasp primitives into the session's library, list,
-export and import libraries.
+"""``/api/fit`` and ``/api/models``: fit grasp primitives (to look at, or into the
+session's library), list, export and import libraries.
 
-A session's library is replaced, never mutated (copy on write), so a request that reads it
-while another fits sees one consistent library. All grasps of a library share one set of
-model parameters (the same c): a fit with other parameters restarts the library.
+Thin adapters over :class:`studio.workspace.Workspace`: exploring (``/api/fit``) leaves the
+library as it is; ``add_to_library`` and ``/api/fit/all`` give the session a new library
+value (the library's own rule restarts it when the parameters change).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import numpy as np
 from fastapi import APIRouter, File, Query, UploadFile
 from fastapi.responses import JSONResponse, Response
 
-from studio.errors import FormatError, ParameterError, choices
+from studio.errors import FormatError
 from studio.hand.joints import FINGERS
 from studio.primitives import GraspLibrary, GraspPrimitive
 from studio.primitives.library import check_usable
@@ -29,31 +29,13 @@ from studio.server.schemas import (
     FitRequest,
     FitResponse,
     JointTrajectory,
+    LibraryState,
     ModelList,
     PlotData,
 )
-from studio.server.state import StudioState
 from studio.server.uploads import upload_name
 
 router = APIRouter(tags=["models"])
-
-
-def _demo_ids(req: FitRequest, state: StudioState) -> tuple[str, list[str]]:
-    """The primitive's label and the recording ids it is fitted from."""
-    store = state.store
-    if req.recording_ids:
-        ids = list(dict.fromkeys(req.recording_ids))
-        labels = sorted({store.get(i).label for i in ids})
-        if req.label is None and len(labels) > 1:
-            raise ParameterError(
-                f"recording_ids hold several grasps ({choices(labels)}); "
-                "give label to name the primitive"
-            )
-        return req.label or labels[0], ids
-    ids = store.ids_with_label(req.label)
-    if not ids:
-        raise NotFoundError("grasp", req.label, store.labels())
-    return req.label, ids
 
 
 PLOT_DECIMALS = 7
@@ -81,68 +63,44 @@ def _plot_data(
     )
 
 
-def _fit_one(
-    state: StudioState,
-    label: str,
-    ids: list[str],
-    params: dict[str, Any],
-    combine: str,
-    n_steps: int,
-    lazy_joints: bool = False,
-) -> tuple[GraspPrimitive, np.ndarray]:
-    """A primitive fitted on the cached normalised demonstrations ``ids`` (no kinematics)."""
-    pairs = [state.store.normalised(i, n_steps) for i in ids]
-    tips = np.stack([p[0] for p in pairs])
-    q = np.stack([p[1] for p in pairs])
-    durations = [state.store.get(i).duration for i in ids]
-    prim = GraspPrimitive(label, params, combine, n_steps).fit_arrays(
-        tips, q, durations, lazy_joints=lazy_joints
+def library_state(lib: GraspLibrary) -> LibraryState:
+    """What a library holds, for responses and the page's library panel."""
+    return LibraryState(
+        grasps=lib.labels,
+        spec=lib.spec.to_fields(),
+        demonstrations={label: int(p.n_demos_) for label, p in lib.primitives.items()},
     )
-    return prim, tips
-
-
-def _store(
-    state: StudioState,
-    session: str,
-    prims: list[GraspPrimitive],
-    params: dict[str, Any],
-    combine: str,
-    n_steps: int,
-) -> tuple[GraspLibrary, bool]:
-    """Put ``prims`` into the session's library (copy on write); True when it was restarted."""
-    old = state.sessions.get(session)
-    same = (old.model_params, old.combine, old.n_steps) == (params, combine, n_steps)
-    reset = bool(old.primitives) and not same
-    lib = GraspLibrary(params, combine, n_steps)
-    if same:
-        lib.primitives = dict(old.primitives)
-    for prim in prims:
-        lib.primitives[prim.label] = prim
-    state.sessions.set(session, lib)
-    return lib, reset
 
 
 @router.post(
     "/api/fit",
     response_model=FitResponse,
-    summary="fit a grasp primitive into the session's library",
+    summary="fit a grasp primitive to look at, or (add_to_library) into the session's library",
 )
 def fit(req: FitRequest, state: State, session: Session) -> Response:
-    label, ids = _demo_ids(req, state)
-    params = req.model_params()
+    ws = state.workspace(session)
     lazy = not req.include_joints
-    prim, tips = _fit_one(state, label, ids, params, req.combine, req.n_steps, lazy_joints=lazy)
-    lib, reset = _store(state, session, [prim], params, req.combine, req.n_steps)
-    state.events.publish("model_fitted", session=session, grasp=label)
+    spec = req.spec()
+    if req.add_to_library:
+        result = ws.fit(spec, req.label, req.recording_ids, lazy_joints=lazy)
+        state.commit(session, ws)
+        state.events.publish("model_fitted", session=session, grasp=result.primitive.label)
+    else:
+        result = ws.explore(spec, req.label, req.recording_ids, lazy_joints=lazy)
+    prim = result.primitive
     body = FitResponse(
-        label=label,
-        recording_ids=ids,
+        label=prim.label,
+        recording_ids=list(result.recording_ids),
         summary=prim.summary(joints=req.include_joints),
         plot=_plot_data(
-            prim, tips if req.include_originals else None, req.grid, joints=req.include_joints
+            prim,
+            result.tips if req.include_originals else None,
+            req.grid,
+            joints=req.include_joints,
         ),
-        library_reset=reset,
-        library=lib.labels,
+        in_library=result.in_library,
+        library_reset=result.library_restarted,
+        library=library_state(ws.library),
     )
     # the hot path of a live refit: pydantic's own JSON (a few ms less than FastAPI's
     # re-validation and the standard library's encoder)
@@ -152,29 +110,19 @@ def fit(req: FitRequest, state: State, session: Session) -> Response:
 @router.post(
     "/api/fit/all",
     response_model=FitAllResponse,
-    summary="fit one grasp primitive per grasp label of the dataset",
+    summary="fit one grasp primitive per grasp label of the dataset, as the session's library",
 )
 def fit_all(req: FitAllRequest, state: State, session: Session) -> FitAllResponse:
-    labels = state.store.labels()
-    if not labels:
-        raise ParameterError("the dataset holds no recordings; upload some first")
-    params = req.model_params()
+    ws = state.workspace(session)
     start = time.perf_counter()
-    prims = []
-    for label in labels:
-        ids = state.store.ids_with_label(label)
-        prims.append(_fit_one(state, label, ids, params, req.combine, req.n_steps)[0])
-    for prim in prims:
-        prim.centers_  # noqa: B018 - per-demonstration centres now, so classify is quick
-    lib, _ = _store(state, session, prims, params, req.combine, req.n_steps)
+    lib = ws.fit_all(req.spec())
     seconds = time.perf_counter() - start
-    for label in labels:
+    state.commit(session, ws)
+    for label in lib.labels:
         state.events.publish("model_fitted", session=session, grasp=label)
-    return FitAllResponse(library=lib.labels, fitted=len(prims), seconds=round(seconds, 4))
-
-
-def _params(lib: GraspLibrary) -> dict[str, Any]:
-    return {"model": lib.model_params, "combine": lib.combine, "n_steps": lib.n_steps}
+    return FitAllResponse(
+        library=library_state(lib), fitted=len(lib.labels), seconds=round(seconds, 4)
+    )
 
 
 def primitive_of(lib: GraspLibrary, grasp: str) -> GraspPrimitive:
@@ -187,7 +135,9 @@ def primitive_of(lib: GraspLibrary, grasp: str) -> GraspPrimitive:
 @router.get("/api/models", response_model=ModelList, summary="the session's grasp models")
 def list_models(state: State, session: Session) -> ModelList:
     lib = state.sessions.get(session)
-    return ModelList(params=_params(lib), grasps=[p.summary() for p in lib.primitives.values()])
+    return ModelList(
+        library=library_state(lib), grasps=[p.summary() for p in lib.primitives.values()]
+    )
 
 
 @router.get("/api/models/export", summary="the session's whole library (GraspLibrary JSON)")

@@ -8,17 +8,15 @@ from typing import Any
 from fastapi import APIRouter
 from pydantic import Field
 
-from studio.server.deps import Session, State
-from studio.server.errors import NotFoundError
-from studio.server.saved_sessions import (
-    check_dataset,
+from studio.saved_sessions import (
     check_name,
     list_sessions,
     read_session,
-    save_session,
     session_names,
     session_path,
 )
+from studio.server.deps import Session, State
+from studio.server.errors import NotFoundError
 from studio.server.schemas import _Strict
 
 router = APIRouter(prefix="/api/sessions", tags=["sessions"])
@@ -44,38 +42,24 @@ def sessions(state: State) -> dict[str, Any]:
 
 @router.post("", summary="save the caller's session (dataset, parameters, library)")
 def save(req: SaveRequest, state: State, session: Session) -> dict[str, Any]:
-    saved = save_session(
-        state.sessions_dir,
-        req.name,
-        state.store.folder,
-        state.store.ids(),
-        req.parameters,
-        state.sessions.get(session),
-        overwrite=req.overwrite,
+    saved = state.workspace(session).save_session(
+        state.sessions_dir, req.name, req.parameters, overwrite=req.overwrite
     )
     return {**saved.summary(), "path": str(session_path(state.sessions_dir, req.name))}
 
 
-def _read(state, name: str):
+@router.get("/{name}", summary="one saved session, its library included")
+def get_session(name: str, state: State) -> dict[str, Any]:
     path = session_path(state.sessions_dir, check_name(name))
     if not path.is_file():
         raise NotFoundError("session", name, session_names(state.sessions_dir))
-    return read_session(path)
-
-
-@router.get("/{name}", summary="one saved session, its library included")
-def get_session(name: str, state: State) -> dict[str, Any]:
-    return _read(state, name).to_dict(base=state.sessions_dir)
+    return read_session(path).to_dict(base=state.sessions_dir)
 
 
 @router.post("/{name}/load", summary="make a saved session the caller's: library and parameters")
 def load(name: str, state: State, session: Session) -> dict[str, Any]:
-    saved = _read(state, name)
-    check_dataset(saved, state.store.folder)
-    present = set(state.store.ids())
-    state.sessions.set(session, saved.library)
+    ws = state.workspace(session)
+    saved, missing = ws.load_session(state.sessions_dir, name)
+    state.commit(session, ws)
     state.events.publish("library_imported", session=session, grasps=saved.library.labels)
-    return {
-        **saved.summary(),
-        "missing_recordings": [i for i in saved.recording_ids if i not in present],
-    }
+    return {**saved.summary(), "missing_recordings": missing}

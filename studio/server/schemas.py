@@ -6,15 +6,15 @@ the field. Arrays are nested lists in SI units (s, rad, m) unless a name says ot
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, create_model, model_validator
 
-Method = Literal["fce", "gk", "fcm"]
-Estimator = Literal["global", "local"]
-Projection = Literal["fcm", "variance"]
-Combine = Literal["pooled", "mean", "nearest"]
-Norm = Literal["l1", "fro"]
+from studio.errors import ParameterError
+from studio.spec import PARAM_BY_NAME, PARAMS, ModelSpec, Param
+
+Norm = Literal[PARAM_BY_NAME["norm"].options]  # type: ignore[valid-type]
+Features = Literal[PARAM_BY_NAME["features"].options]  # type: ignore[valid-type]
 
 
 class _Strict(BaseModel):
@@ -65,36 +65,43 @@ class UploadResult(BaseModel):
     )
 
 
-class ModelParameters(_Strict):
-    """The TS model's hyperparameters, shared by ``/api/fit`` and ``/api/fit/all``."""
-
-    c: int = Field(10, ge=2, le=50, description="clusters per model (n_clusters)")
-    m: float = Field(2.0, gt=1.0, le=10.0, description="fuzzifier of the clustering")
-    m_proj: float = Field(2.0, gt=1.0, le=10.0, description="fuzzifier of the time memberships")
-    method: Method = "fce"
-    estimator: Estimator | None = None
-    alpha: float | None = Field(None, ge=0.0, le=1.0, description="elliptotype weight (fce)")
-    projection: Projection | None = None
-    combine: Combine = "mean"
-    n_steps: int = Field(33, ge=4, le=400, description="time steps per normalised demonstration")
+class _SpecFields(_Strict):
+    """Base of :class:`ModelParameters`: the fields are generated from ``studio.spec``."""
 
     @model_validator(mode="after")
-    def _check_steps(self) -> ModelParameters:
-        if self.c > self.n_steps:
-            raise ValueError(f"c ({self.c}) must not exceed n_steps ({self.n_steps})")
+    def _check_spec(self) -> _SpecFields:
+        self.spec()  # cross-field rules (c <= n_steps) give a 422 naming them
         return self
 
-    def model_params(self) -> dict[str, Any]:
-        params: dict[str, Any] = {
-            "n_clusters": self.c,
-            "m": self.m,
-            "m_proj": self.m_proj,
-            "method": self.method,
-        }
-        for key in ("alpha", "projection", "estimator"):
-            if getattr(self, key) is not None:
-                params[key] = getattr(self, key)
-        return params
+    def spec(self) -> ModelSpec:
+        """The request's parameters as a ModelSpec."""
+        try:
+            return ModelSpec.from_dict({p.field: getattr(self, p.field) for p in PARAMS})
+        except ParameterError as exc:
+            raise ValueError(str(exc)) from None
+
+
+def _spec_field(p: Param) -> tuple[Any, Any]:
+    """A pydantic field for one ModelSpec parameter: its type or choices, default, bounds."""
+    if p.options:
+        return Literal[p.options], Field(p.default, description=p.help)  # type: ignore[valid-type]
+    bounds = {"gt" if p.low_open else "ge": p.low, "le": p.high}
+    return p.kind, Field(p.default, description=p.help, **bounds)
+
+
+if TYPE_CHECKING:
+
+    class ModelParameters(_SpecFields):
+        """The model parameters, one field per ``studio.spec.PARAMS`` entry."""
+
+else:
+    ModelParameters = create_model(
+        "ModelParameters",
+        __base__=_SpecFields,
+        __doc__="The model parameters of ``studio.spec.ModelSpec``, one field each "
+        "(``c`` is n_clusters): shared by /api/fit and /api/fit/all.",
+        **{p.field: _spec_field(p) for p in PARAMS},
+    )
 
 
 class FitRequest(ModelParameters):
@@ -117,6 +124,12 @@ class FitRequest(ModelParameters):
         True,
         description="fit and send the joint-angle model now (false: fitted when first needed, "
         "e.g. by GET /api/models/{grasp}/joints; a live slider refit skips it)",
+    )
+
+    add_to_library: bool = Field(
+        False,
+        description="put the fitted primitive into the session's library (false: only look "
+        "at it; the library is unchanged)",
     )
 
     @model_validator(mode="after")
@@ -160,8 +173,16 @@ class JointTrajectory(BaseModel):
     joint_rms_deg: dict[str, float] = Field(description="modelling error per finger [deg]")
 
 
+class LibraryState(BaseModel):
+    """What a session's library holds, and with which parameters."""
+
+    grasps: list[str] = Field(description="grasp labels in the library")
+    spec: dict[str, Any] = Field(description="the parameters every grasp was fitted with")
+    demonstrations: dict[str, int] = Field(description="demonstrations per grasp")
+
+
 class FitAllResponse(BaseModel):
-    library: list[str] = Field(description="grasps now in the session's library")
+    library: LibraryState = Field(description="what the session's library holds now")
     fitted: int
     seconds: float = Field(description="time the fits took [s]")
 
@@ -173,24 +194,44 @@ class FitResponse(BaseModel):
         description="time centres, modelling error per finger (GraspPrimitive.summary)"
     )
     plot: PlotData
+    in_library: bool = Field(description="the primitive was put into the library")
     library_reset: bool = Field(
-        description="the fit's parameters differed from the library's: "
-        "the library was restarted with this grasp only"
+        description="putting it in restarted the library: its parameters differed from the "
+        "library's, so the library now holds this grasp only"
     )
-    library: list[str] = Field(description="grasps now in the session's library")
+    library: LibraryState = Field(description="what the session's library holds now")
 
 
 class ModelList(BaseModel):
-    params: dict[str, Any]
+    library: LibraryState
     grasps: list[dict[str, Any]]
+
+
+class RankedGrasp(BaseModel):
+    grasp: str = Field(description="grasp label, or a merged class 'a+b'")
+    norm: float = Field(description="norm between centre matrices, eq. (12) [m]")
+    confidence: float = Field(
+        description="membership of the recording in the class: N^-2 / sum N_j^-2 (sums to 1)"
+    )
 
 
 class ClassifyResponse(BaseModel):
     recording: str
     label: str = Field(description="the recording's own label ('' when unknown)")
     norm: Norm
+    features: Features
     best: str
-    ranking: list[dict[str, Any]] = Field(description="[{grasp, norm [m]}], best first")
+    held_out: bool = Field(
+        description="no model that was fitted on this recording took part as it is"
+    )
+    seen_in_training: list[str] = Field(
+        description="grasps whose library model was fitted on this recording"
+    )
+    left_out: list[str] = Field(
+        description="grasps with no model once the recording is held out (their only demo)"
+    )
+    answer: str = Field(description="how the ranking was made, in words")
+    ranking: list[RankedGrasp] = Field(description="best first")
 
 
 class ReplayRequest(_Strict):

@@ -110,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
     library = GraspLibrary.load(args.models) if args.models else None
     sessions_dir = args.sessions_dir
     if args.session is not None:
-        from studio.server.saved_sessions import read_session
+        from studio.saved_sessions import read_session
 
         saved = read_session(args.session)
         args.data, library = saved.dataset, saved.library

@@ -1,0 +1,106 @@
+"""Held-out evaluation of the TS recogniser and the baselines on the same splits."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from studio.errors import ParameterError, choices
+from studio.recognition.merge import ClassMerger, parse_groups
+from studio.recognition.report import MethodResult, merged_result
+from studio.recordings.recording import Recording
+from studio.spec import ModelSpec
+
+BASELINES = ("hmm", "dtw")
+"""``hmm``: a left-to-right Gaussian HMM per grasp; ``dtw``: 1-nearest neighbour with
+dynamic time warping (both on joint angles)."""
+
+Progress = Callable[[str, int, int], None]
+
+
+@dataclass(frozen=True)
+class EvaluationReport:
+    """Held-out recognition of a dataset.
+
+    Attributes:
+        recordings: how many recordings were evaluated.
+        scheme: ``loo``, ``loso`` or ``kfold``.
+        spec: the TS recogniser's parameters.
+        merge: the merged classes as given.
+        results: the TS recogniser first, then each baseline.
+    """
+
+    recordings: int
+    scheme: str
+    spec: ModelSpec
+    merge: str
+    results: tuple[MethodResult, ...]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "recordings": self.recordings,
+            "scheme": self.scheme,
+            "held_out": True,
+            "spec": self.spec.to_dict(),
+            "merge": self.merge,
+            "results": [r.to_dict() for r in self.results],
+        }
+
+
+def check_baselines(names: Sequence[str]) -> list[str]:
+    """The baseline names, 'none' dropped; ParameterError for an unknown one."""
+    names = [n.strip() for n in names if n.strip() and n.strip() != "none"]
+    unknown = [n for n in names if n not in BASELINES]
+    if unknown:
+        raise ParameterError(
+            f"unknown baseline(s) {unknown}; valid: {choices(BASELINES + ('none',))}"
+        )
+    return names
+
+
+def evaluate_recordings(
+    recordings: Sequence[Recording],
+    spec: ModelSpec,
+    scheme: str = "loo",
+    folds: int = 5,
+    seed: int = 0,
+    baselines: Sequence[str] = BASELINES,
+    merge: str = "",
+    progress: Progress | None = None,
+) -> EvaluationReport:
+    """Every recording recognised by models fitted without it, TS and baselines alike."""
+    from studio.recognition.baselines import DTWNearestNeighbour, HMMClassifier, cross_validate
+    from studio.recognition.ts_evaluation import ts_held_out_predictions
+
+    names = check_baselines(baselines)
+    recs = list(recordings)
+    if not recs:
+        raise ParameterError("no recordings to evaluate")
+    labels = [r.label for r in recs]
+    merger = ClassMerger(parse_groups(merge), sorted(set(labels)))
+    start = time.perf_counter()
+    predicted = ts_held_out_predictions(
+        recs,
+        spec.model_params(),
+        scheme,
+        spec.combine,
+        spec.norm,
+        spec.n_steps,
+        spec.features,
+        folds,
+        seed,
+        progress=None if progress is None else (lambda i, n: progress("ts", i, n)),
+    )
+    results = [merged_result("ts", labels, predicted, merger, time.perf_counter() - start)]
+    factories = {"hmm": HMMClassifier, "dtw": DTWNearestNeighbour}
+    for k, name in enumerate(names):
+        start = time.perf_counter()
+        cv = cross_validate(factories[name](), recs, scheme, folds, seed)
+        results.append(
+            merged_result(name, cv.labels, cv.predicted, merger, time.perf_counter() - start)
+        )
+        if progress is not None:
+            progress(name, k + 1, len(names))
+    return EvaluationReport(len(recs), scheme, spec, merge, tuple(results))
