@@ -13,8 +13,15 @@ File format (``"format": "grasp-studio.library"``, ``"version": 2``)::
       "grasps": {LABEL: {"label", "n_demos", "duration", "trained_on": [content hashes],
                          "fingertip_model": {TS model}, "joint_model": {TS model},
                          "centers": V (5 x c x 3) [m], "demo_centers": (D x 5 x c x 3) [m],
-                         "demo_joint_centers": (D x 5 x c x 4) [rad]}}
+                         "demo_joint_centers": (D x 5 x c x 4) [rad],
+                         "demo_time_centers": (D x 5 x c) [steps],
+                         "mean_fingertips": (5 x N x 3) [m], "fingertip_spread": (5,) [m],
+                         "mean_joints": (5 x N x 4) [rad], "joint_spread": (5,) [rad]}}
     }
+
+The mean trajectories and spreads give the summary's two error figures (approximation of
+the mean trajectory, spread of the demonstrations about it); files without them report
+the model's RMS error against the demonstrations only.
 
 Version 1 files (``"params": {"model", "combine", "n_steps"}``, no provenance) still load.
 A TS model's dictionary holds its hyperparameters and learned arrays (time centres,

@@ -24,18 +24,10 @@ from studio.fuzzy import TimeClusterModel
 from studio.primitives import COMBINE_MODES
 from studio.primitives.library import KinematicsCache
 from studio.primitives.normalise import normalised_demo, step_times
-from studio.primitives.primitive import FINGER_JOINT_COLUMNS
-from studio.recognition.centres import centre_matrices
+from studio.recognition.centres import FEATURES, centre_matrices, feature_blocks
 from studio.recognition.classify import NORMS, matrix_norms
 from studio.recognition.splits import check_disjoint, make_splits
 from studio.recordings.recording import Recording
-
-FEATURES = ("fingertips", "joints", "both")
-"""What the centre matrices hold: fingertip positions [m] (the paper's V), each finger's
-joint angles [rad], or both (joint angles weighted by ``RAD_TO_M``)."""
-RAD_TO_M = 0.04
-"""Joint-angle weight in ``both`` [m/rad]: a phalanx length, so 1 rad counts as the
-fingertip displacement it roughly causes."""
 
 
 class TSSplitRecogniser:
@@ -73,13 +65,9 @@ class TSSplitRecogniser:
         self.labels = np.array([r.label for r in self.recordings])
         kin = KinematicsCache()
         pairs = [normalised_demo(r, kin, n_steps) for r in self.recordings]
-        blocks = []  # per feature block: trajectories (R, 5, N, k) and weight
-        if features in ("fingertips", "both"):
-            blocks.append((np.stack([p[0] for p in pairs]), 1.0))
-        if features in ("joints", "both"):
-            q = np.stack([p[1] for p in pairs])[:, :, FINGER_JOINT_COLUMNS]  # (R, N, 5, 4)
-            blocks.append((q.transpose(0, 2, 1, 3), RAD_TO_M if features == "both" else 1.0))
-        self.blocks = blocks
+        tips, q = np.stack([p[0] for p in pairs]), np.stack([p[1] for p in pairs])
+        # per feature block: trajectories (R, 5, N, k) and weight (as classify weighs them)
+        self.blocks = blocks = feature_blocks(tips, q, features)
         # V of each recording, its blocks side by side: (R, 5, c, sum k)
         self.V = np.concatenate(
             [w * centre_matrices(b, self.model_params) for b, w in blocks], axis=-1
