@@ -1,4 +1,4 @@
-"""The partition update shared by every clustering method, and the initial partition.
+"""The membership update shared by every clustering method, and the initial partition.
 
 Layout used throughout the clustering code: a batch of ``B`` independent problems, ``c``
 clusters, ``n`` samples, ``p`` product-space columns; data ``Z`` (B, n, p), partition
@@ -97,3 +97,8 @@ def time_spread_partition(z: np.ndarray, n_clusters: int, m: float) -> np.ndarra
     centres = t_min + fractions[None, :] * (t_max - t_min)  # (B, c)
     d2 = (t[:, None, :] - centres[:, :, None]) ** 2
     return memberships_from_sq_distances(d2, m, axis=1)
+
+
+def power(u: np.ndarray, m: float) -> np.ndarray:
+    """``u ** m`` with a cheap path for the common m = 2."""
+    return u * u if m == 2.0 else u**m

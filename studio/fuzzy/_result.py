@@ -1,4 +1,4 @@
-"""The result every clustering function returns."""
+"""The result every clustering function returns: data units, clusters sorted by time."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from ._setup import PreparedProblem
+    from ._scaling import PreparedProblem
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,5 +105,28 @@ def finish(
         scale=scale,
         m=m,
         norm_matrices=None if norm_matrices is None else sort(norm_matrices),
+        directions=directions,
+    )
+
+
+def take_problems(result: ClusteringResult, rows: slice, n_columns: int) -> ClusteringResult:
+    """The problems ``rows`` of a batched clustering, with their first ``n_columns`` columns."""
+    cols = slice(0, n_columns)
+    directions = None
+    if result.directions is not None:
+        directions = result.directions[rows, :, cols].copy()
+        directions /= np.linalg.norm(directions, axis=-1, keepdims=True)
+    norms = None if result.norm_matrices is None else result.norm_matrices[rows][..., cols, cols]
+    return ClusteringResult(
+        centers=result.centers[rows, :, cols],
+        partition=result.partition[rows],
+        covariances=result.covariances[rows][..., cols, cols],
+        n_iter=result.n_iter[rows],
+        converged=result.converged[rows],
+        order=result.order[rows],
+        offset=result.offset[rows, cols],
+        scale=result.scale[rows, cols],
+        m=result.m,
+        norm_matrices=norms,
         directions=directions,
     )

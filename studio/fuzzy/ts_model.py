@@ -15,46 +15,12 @@ import numpy as np
 
 from studio.errors import NotFittedError, ParameterError
 
-from ._fce import fce
-from ._fcm import fcm
-from ._gk import gk
-from ._local_models import evaluate, fit_global, fit_local
+from ._hyperparameters import CheckedParams, HyperParameters, check_data, check_params
 from ._result import ClusteringResult
-from ._ts_params import CheckedParams, HyperParameters, check_data, check_params
+from ._ts_fit import cluster_product_space, complete_batch
 from ._validation import as_finite_array
-from .projection import project_onto_time, time_memberships
-
-
-def cluster_product_space(p: CheckedParams, t: np.ndarray, y: np.ndarray) -> ClusteringResult:
-    """Cluster the product spaces (t, y_b) of checked data y (B, n, k) as ``p`` says."""
-    z = np.concatenate([np.broadcast_to(t[None, :, None], y.shape[:2] + (1,)), y], axis=2)
-    common: dict[str, Any] = dict(
-        tol=p.tol,
-        max_iter=p.max_iter,
-        scaling=p.scaling,
-        time_scale=p.time_scale,
-        accelerate=p.accelerate,
-    )
-    if p.method == "fce":
-        return fce(z, p.n_clusters, p.m, p.alpha, **common)
-    if p.method == "gk":
-        return gk(z, p.n_clusters, p.m, p.rho, gamma=p.gamma, beta=p.beta, **common)
-    return fcm(z, p.n_clusters, p.m, **common)
-
-
-def complete_batch(p: CheckedParams, t: np.ndarray, y: np.ndarray, result: ClusteringResult):
-    """Projection (5) and consequents of clustered problems (t, y (B, n, k)).
-
-    Returns:
-        time centres, projected widths and norms (B, c), memberships at the samples
-        (B, n, c), A and d (B, c, k) and the training residuals (B, n, k).
-    """
-    centres, widths, norms = project_onto_time(result, p.projection, p.rho)
-    w = time_memberships(t, centres, norms, p.m_proj)
-    fit_consequents = fit_global if p.estimator == "global" else fit_local
-    slopes, offsets = fit_consequents(t, y, w, centres)
-    residual = evaluate(t, w, slopes, offsets, centres) - y
-    return centres, widths, norms, w, slopes, offsets, residual
+from .local_models import evaluate
+from .projection import time_memberships
 
 
 class TimeClusterModel(HyperParameters):
@@ -62,43 +28,32 @@ class TimeClusterModel(HyperParameters):
 
     Hyperparameters are stored untouched by ``__init__`` and validated by :meth:`fit`.
 
-    Defaults and why. Figures are from a synthetic library of 15 grasps x 5 fingers, each
-    finger 10 demonstrations x 33 steps pooled and 10 further demonstrations held out
-    (generated in ``benchmarks/bench_fuzzy.py``). "RMS" is training / held-out error,
-    "roughness" the RMS second difference of the model on a 0.1-step grid in mm/step^2
-    (the mean of the training demonstrations has 0.44), "CV" the coefficient of variation
-    of the time-centre spacing over the 75 fingers:
+    Defaults and why (``benchmarks/bench_fuzzy.py`` fits a synthetic library of 15 grasps
+    x 5 fingers with each alternative and prints training / held-out RMS error, roughness -
+    the RMS second difference of the model on a 0.1-step grid - the spread of the
+    time-centre spacing, clustering steps and time):
 
     - ``time_scale=10`` with ``scaling="std"``: after standardising, time weighs 10x each
-      output. RMS 2.569 / 2.824 mm, roughness 0.52, CV median 1 %, max 5 % - nearly
-      equidistant centres as in the paper; on a 34-sample closing motion they match the
-      paper's 2.04 ... 32.94 to 0.042 (pure time clustering: 0.08). ``time_scale=1``: CV
-      median 18 %, max 70 %, roughness 8.6, 1.8x more steps. GK is affine invariant, so
-      the weight does nothing for it.
-    - ``method="fce"``, ``alpha=0.5``: the paper's elliptotypes. ``alpha=0.9``: CV max
-      36 %, roughness 0.98; ``alpha=1``: centres collapse onto each other. ``"fcm"``
-      (= ``alpha=0``) is as accurate and 25 % faster. ``"gk"``: CV median 55 %, roughness
-      23, 10x the time (``gamma=0.5`` brings its CV to 4 %).
-    - ``estimator="global"``: lower RMS than ``"local"`` (2.569 / 2.824 vs 2.651 / 2.890)
-      and smoother (0.52 vs 0.85); ``"local"`` keeps each line a weighted tangent of the
-      trajectory (interpretable A_i). With ``m_proj=1.5`` local reaches the global RMS
-      but is rougher (0.66); ``m_proj=3`` is much rougher (4.2).
+      output, which spreads the time centres nearly evenly as in the paper (section 4)
+      and keeps the model smooth; with ``time_scale=1`` the centres bunch where the
+      motion is fast and the model gets rougher. GK is affine invariant, so the weight
+      does nothing for it.
+    - ``method="fce"``, ``alpha=0.5``: the paper's elliptotypes. Larger alpha spreads the
+      centres less evenly; ``alpha=1`` lets centres collapse onto each other. ``"fcm"``
+      (= ``alpha=0``) is as accurate and faster; ``"gk"`` spreads the centres much less
+      evenly and is much slower (``gamma`` > 0 helps the spacing).
+    - ``estimator="global"``: lower error and smoother than ``"local"``; ``"local"`` keeps
+      each line a weighted tangent of the trajectory (interpretable A_i).
     - ``projection="fcm"``: the determinant-constrained 1-D projection (M_i,proj = rho_i);
-      ``"variance"`` gives the same RMS, roughness 0.55.
+      ``"variance"`` lets wider clusters reach further.
     - ``tol=1e-4`` with ``accelerate=True``: FCM / FCE stop when one step moves no
-      prototype coordinate by 1e-4 (the scaled space: time is +-17 after ``time_scale``,
-      outputs +-2). Time centres are then within 0.004 steps of the same clustering
-      converged to 1e-12, after 19 steps on average and 31 at most (the plain iteration
-      needs 128 on average for ``tol=1e-4``). On the demo data (the 150 pooled fingertip
-      and joint-angle problems of the 15 grasps): median 0.0005, at most 0.005 steps
-      (149 of 150; one reaches a different fixed point with lower objective), median
-      23 steps.
+      prototype coordinate by 1e-4 in the scaled space; the time centres are then a small
+      fraction of a step from a clustering converged to 1e-12.
     - ``extrapolation="clamp"``: outside the fitted time range [t_min, t_max] the model is
       evaluated at the nearest end, i.e. it holds the first / last posture. With
       ``"model"`` eq. (4) is used as is: memberships (5) tend to 1/c far away ("fcm"
       projection; towards the widest clusters for "variance"), so the output follows the
-      average of all local lines and drifts off linearly: 26 mm from the last posture
-      10 steps past the end, 93 mm after 33 steps (the motions span at most 125 mm).
+      average of all local lines and drifts off linearly.
 
     Args:
         n_clusters: number of clusters c, 2 <= c <= number of samples.
@@ -119,10 +74,9 @@ class TimeClusterModel(HyperParameters):
         scaling: column scaling before clustering: ``"std"``, ``"range"`` or ``"none"``.
         time_scale: weight of the scaled time column (> 1: time counts more).
         extrapolation: ``"clamp"`` or ``"model"`` (see above).
-        accelerate: extrapolated clustering iterations (FCM / FCE: SQUAREM and Anderson
-            mixing on the prototypes, :mod:`studio.fuzzy._cycles`; GK: SQUAREM on the
-            partition, :mod:`studio.fuzzy._iterate`); False runs the classical alternating
-            optimisation.
+        accelerate: extrapolated clustering iterations (:mod:`studio.fuzzy._acceleration`:
+            FCM / FCE SQUAREM and Anderson mixing on the prototypes, GK SQUAREM on the
+            partition); False runs the classical alternating optimisation.
 
     Attributes (after fit; B = 1 when Y was 2-D):
         time_centers_: projected time centres t_i, sorted, shape (B, c).
@@ -291,14 +245,14 @@ class TimeClusterModel(HyperParameters):
     # -- serialisation -----------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready description (plain lists, versioned); see :func:`model_to_dict`."""
-        from ._ts_io import model_to_dict
+        from .serialisation import model_to_dict
 
         return model_to_dict(self)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> TimeClusterModel:
         """Rebuild a model written by :meth:`to_dict`; predictions are identical."""
-        from ._ts_io import model_from_dict
+        from .serialisation import model_from_dict
 
         return model_from_dict(cls, data)
 

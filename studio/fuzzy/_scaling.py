@@ -1,4 +1,10 @@
-"""Argument checking and preparation shared by :func:`fcm`, :func:`gk` and :func:`fce`."""
+"""Product-space scaling and the prepared problem shared by :func:`fcm`, :func:`fce`, :func:`gk`.
+
+Before clustering, every column of the product space (t, x1..xk) is standardised (or mapped
+onto [0, 1]) per problem, and the time column is then weighted by ``time_scale``, so that
+time and outputs weigh comparably in every distance; the result is mapped back to data
+units at the end (:func:`~studio.fuzzy._result.finish`).
+"""
 
 from __future__ import annotations
 
@@ -37,9 +43,10 @@ def column_scaling(
         z: data, shape (B, n, p).
         scaling: one of :data:`SCALINGS`.
         time_scale: weight of the time column after scaling, > 0.
-        by_rows: compute the ``"std"`` statistics on the columns laid out as rows (about
-            4x faster; equal to round-off, constant columns detected exactly). False keeps
-            the original arithmetic bit for bit (Gustafson-Kessel uses it).
+        by_rows: compute the ``"std"`` statistics on the columns laid out as rows (faster,
+            see ``benchmarks/bench_fuzzy.py``; equal to round-off, constant columns detected
+            exactly). False keeps the original arithmetic bit for bit (Gustafson-Kessel
+            uses it).
 
     Returns:
         offset and scale, each shape (B, 1, p); the clustered data is
@@ -149,8 +156,3 @@ def prepare(
             raise ParameterError("init: memberships must be >= 0 with a positive sum per sample")
         u0 = u0 / column_sums
     return PreparedProblem(z_scaled, offset, scale, np.ascontiguousarray(u0), m, tol, max_iter)
-
-
-def power(u: np.ndarray, m: float) -> np.ndarray:
-    """``u ** m`` with a cheap path for the common m = 2."""
-    return u * u if m == 2.0 else u**m

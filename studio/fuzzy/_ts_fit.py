@@ -1,17 +1,63 @@
-"""Several TS models on the same sample times, clustered in one batched call."""
+"""Fitting a TS model, step by step, for one model or several sharing the sample times.
+
+The steps of :meth:`~studio.fuzzy.TimeClusterModel.fit`: the product space (t, x1..xk) is
+clustered (:mod:`studio.fuzzy.clustering`), the clusters are projected onto the time axis
+(eq. 5, :mod:`studio.fuzzy.projection`) and every cluster gets an affine consequent
+(eq. 3-4, :mod:`studio.fuzzy.local_models`). :func:`fit_jointly` runs these steps once for
+the product spaces of several models.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from studio.errors import ParameterError
 
-from ._result import ClusteringResult
-from ._ts_params import check_data, check_params, differs
-from .ts_model import TimeClusterModel, cluster_product_space, complete_batch
+from ._hyperparameters import CheckedParams, check_data, check_params, differs
+from ._result import ClusteringResult, take_problems
+from .clustering import fce, fcm, gk
+from .local_models import evaluate, fit_global, fit_local
+from .projection import project_onto_time, time_memberships
+
+if TYPE_CHECKING:
+    from .ts_model import TimeClusterModel
+
+
+def cluster_product_space(p: CheckedParams, t: np.ndarray, y: np.ndarray) -> ClusteringResult:
+    """Cluster the product spaces (t, y_b) of checked data y (B, n, k) as ``p`` says."""
+    z = np.concatenate([np.broadcast_to(t[None, :, None], y.shape[:2] + (1,)), y], axis=2)
+    common: dict[str, Any] = dict(
+        tol=p.tol,
+        max_iter=p.max_iter,
+        scaling=p.scaling,
+        time_scale=p.time_scale,
+        accelerate=p.accelerate,
+    )
+    if p.method == "fce":
+        return fce(z, p.n_clusters, p.m, p.alpha, **common)
+    if p.method == "gk":
+        return gk(z, p.n_clusters, p.m, p.rho, gamma=p.gamma, beta=p.beta, **common)
+    return fcm(z, p.n_clusters, p.m, **common)
+
+
+def complete_batch(
+    p: CheckedParams, t: np.ndarray, y: np.ndarray, result: ClusteringResult
+) -> tuple[np.ndarray, ...]:
+    """Projection (5) and consequents of clustered problems (t, y (B, n, k)).
+
+    Returns:
+        time centres, projected widths and norms (B, c), memberships at the samples
+        (B, n, c), A and d (B, c, k) and the training residuals (B, n, k).
+    """
+    centres, widths, norms = project_onto_time(result, p.projection, p.rho)
+    w = time_memberships(t, centres, norms, p.m_proj)
+    fit_consequents = fit_global if p.estimator == "global" else fit_local
+    slopes, offsets = fit_consequents(t, y, w, centres)
+    residual = evaluate(t, w, slopes, offsets, centres) - y
+    return centres, widths, norms, w, slopes, offsets, residual
 
 
 def fit_jointly(
@@ -23,13 +69,13 @@ def fit_jointly(
     product spaces of all models are one batch, those with fewer outputs padded with zero
     columns. A zero column adds nothing to FCM and FCE distances, centres and line
     directions (it is exactly zero after the scaling, which leaves it scale 1) and gets
-    zero consequents; only the order of some sums changes (grasp primitives of the demo
-    data: the same steps, time centres within 2e-10 of separate fits). With
+    zero consequents; only the order of some sums changes (``benchmarks/bench_fuzzy.py``
+    prints the difference from separate fits). With
     ``method="gk"`` and different numbers of outputs the models are fitted one by one (a
     zero column would make every GK covariance singular). One call pays the fixed cost of
     each clustering step and of the consequent fit once for the batch instead of once per
-    model (a grasp primitive's fingertip and joint-angle models: 10 problems, one chain of
-    steps as long as the slowest problem's).
+    model (a grasp primitive's fingertip and joint-angle models: one chain of steps as long
+    as the slowest problem's).
 
     Args:
         models: estimators with equal hyperparameters.
@@ -85,26 +131,3 @@ def fit_jointly(
         )
         first += y.shape[0]
     return list(models)
-
-
-def take_problems(result: ClusteringResult, rows: slice, n_columns: int) -> ClusteringResult:
-    """The problems ``rows`` of a batched clustering, with their first ``n_columns`` columns."""
-    cols = slice(0, n_columns)
-    directions = None
-    if result.directions is not None:
-        directions = result.directions[rows, :, cols].copy()
-        directions /= np.linalg.norm(directions, axis=-1, keepdims=True)
-    norms = None if result.norm_matrices is None else result.norm_matrices[rows][..., cols, cols]
-    return ClusteringResult(
-        centers=result.centers[rows, :, cols],
-        partition=result.partition[rows],
-        covariances=result.covariances[rows][..., cols, cols],
-        n_iter=result.n_iter[rows],
-        converged=result.converged[rows],
-        order=result.order[rows],
-        offset=result.offset[rows, cols],
-        scale=result.scale[rows, cols],
-        m=result.m,
-        norm_matrices=norms,
-        directions=directions,
-    )

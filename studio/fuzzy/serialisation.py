@@ -22,7 +22,7 @@ import numpy as np
 
 from studio.errors import FormatError
 
-from ._ts_params import PARAM_NAMES, json_params
+from ._hyperparameters import PARAM_NAMES, json_params
 
 if TYPE_CHECKING:
     from .ts_model import TimeClusterModel

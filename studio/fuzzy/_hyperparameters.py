@@ -9,8 +9,7 @@ import numpy as np
 
 from studio.errors import ParameterError, choices
 
-from ._local_models import ESTIMATORS
-from ._setup import SCALINGS
+from ._scaling import SCALINGS
 from ._validation import (
     as_finite_array,
     check_bool,
@@ -20,6 +19,7 @@ from ._validation import (
     check_real,
     check_rho,
 )
+from .local_models import ESTIMATORS
 from .projection import PROJECTIONS
 
 METHODS = ("fce", "gk", "fcm")

@@ -1,4 +1,4 @@
-"""Estimators of the affine consequents A_i t + d_i of the TS model (3), (4).
+"""Local models: least-squares estimators of the affine consequents A_i t + d_i (eq. 3, 4).
 
 Both work on a batch of B problems with k outputs each and c clusters whose memberships at
 the samples are W (B, n, c). Time is centred on each cluster's time centre t_i inside the
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._scratch import scratch
+from ._workspace import scratch
 
 ESTIMATORS = ("global", "local")
 """Valid values of ``estimator``."""
@@ -79,11 +79,11 @@ def fit_global(
     The regressors of cluster i are w_i(t) (t - t_i) / s and w_i(t) with s the spread of
     t, so columns are comparable. A small ridge pulls the solution towards the local
     estimate (:func:`fit_local`): lambda = :data:`GLOBAL_RIDGE` times the mean diagonal of
-    the normal matrix. Where the problem is well determined this changes nothing
-    measurable (training RMS +0.01 % on the benchmark grasps); where two time centres
-    nearly coincide (a clustering with ``alpha=1``, GK, or a weak time weight) the plain
-    least-squares lines get huge, cancelling slopes (|A| ~ 1e6) that fit the samples but
-    explode between them, and the ridge keeps them bounded. The normal equations and the
+    the normal matrix. Where the problem is well determined this hardly changes the fit;
+    where two time centres nearly coincide (a clustering with ``alpha=1``, GK, or a weak
+    time weight) the plain least-squares lines get huge, cancelling slopes that fit the
+    samples but explode between them, and the ridge keeps them bounded
+    (``benchmarks/bench_fuzzy.py`` prints both effects). The normal equations and the
     sums of the local fits come from one matrix product.
 
     Args:
@@ -98,9 +98,8 @@ def fit_global(
     n_clusters = w.shape[2]
     c2 = 2 * n_clusters
     spread = max(float(np.std(t)), np.finfo(float).tiny)
-    # regressors and targets side by side, [w tau, w, 1, y] (B, n, 2c + 1 + k), in scratch
-    # memory (arrays this size come from fresh pages otherwise, which costs more than the
-    # arithmetic)
+    # regressors and targets side by side, [w tau, w, 1, y] (B, n, 2c + 1 + k), in a work
+    # array of the thread (an array this size would come from fresh pages every fit)
     columns = scratch("fit_global", w.shape[:2] + (c2 + 1 + y.shape[2],))
     tau = np.subtract(t[None, :, None], centres[:, None, :], out=columns[..., n_clusters:c2])
     tau /= spread
