@@ -334,8 +334,11 @@ class Workspace:
     ) -> EvaluationReport:
         """Held-out recognition of the whole dataset with ``spec`` (never the library's
         models: every split fits its own), beside the baselines on the same splits."""
-        recs = list(self.recordings.values())
-        return evaluate_recordings(recs, spec, scheme, folds, seed, baselines, merge, progress)
+        ids = list(self.recordings)
+        recs = [self.recordings[i] for i in ids]
+        return evaluate_recordings(
+            recs, spec, scheme, folds, seed, baselines, merge, progress, names=ids
+        )
 
     # ------------------------------------------------------------------ studio sessions
     def save_session(

@@ -10,6 +10,7 @@ from typing import Any
 from studio.errors import ParameterError, choices
 from studio.recognition.merge import ClassMerger, parse_groups
 from studio.recognition.report import MethodResult, merged_result
+from studio.recognition.splits import check_disjoint, make_splits
 from studio.recordings.recording import Recording
 from studio.spec import ModelSpec
 
@@ -69,16 +70,22 @@ def evaluate_recordings(
     baselines: Sequence[str] = BASELINES,
     merge: str = "",
     progress: Progress | None = None,
+    names: Sequence[str] | None = None,
 ) -> EvaluationReport:
-    """Every recording recognised by models fitted without it, TS and baselines alike."""
+    """Every recording recognised by models fitted without it, TS and baselines alike.
+
+    ``names`` (e.g. dataset ids) name the recordings in the error when the same content
+    would be on both sides of a split."""
     from studio.recognition.baselines import DTWNearestNeighbour, HMMClassifier, cross_validate
     from studio.recognition.ts_evaluation import ts_held_out_predictions
 
-    names = check_baselines(baselines)
+    baseline_names = check_baselines(baselines)
     recs = list(recordings)
     if not recs:
         raise ParameterError("no recordings to evaluate")
     labels = [r.label for r in recs]
+    splits = make_splits(labels, [r.subject for r in recs], scheme, folds, seed)
+    check_disjoint(recs, splits, names)  # before any work, with the names a user knows
     merger = ClassMerger(parse_groups(merge), sorted(set(labels)))
     start = time.perf_counter()
     predicted = ts_held_out_predictions(
@@ -95,12 +102,12 @@ def evaluate_recordings(
     )
     results = [merged_result("ts", labels, predicted, merger, time.perf_counter() - start)]
     factories = {"hmm": HMMClassifier, "dtw": DTWNearestNeighbour}
-    for k, name in enumerate(names):
+    for k, name in enumerate(baseline_names):
         start = time.perf_counter()
         cv = cross_validate(factories[name](), recs, scheme, folds, seed)
         results.append(
             merged_result(name, cv.labels, cv.predicted, merger, time.perf_counter() - start)
         )
         if progress is not None:
-            progress(name, k + 1, len(names))
+            progress(name, k + 1, len(baseline_names))
     return EvaluationReport(len(recs), scheme, spec, merge, tuple(results))
