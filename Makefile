@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN = $(VENV)/bin
 
-.PHONY: serve test demo models bench lint clean
+.PHONY: serve test demo models bench lint check-wheel clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -27,9 +27,12 @@ models: $(BIN)/.installed  ## regenerate models/hand.urdf and models/hand.xml
 bench: $(BIN)/.installed  ## run every benchmark script
 	for f in benchmarks/bench_*.py; do $(BIN)/python $$f || exit 1; done
 
-lint: $(BIN)/.installed
+lint: $(BIN)/.installed  ## ruff: lint and formatting
 	$(BIN)/ruff check studio tests benchmarks
 	$(BIN)/ruff format --check studio tests benchmarks
+
+check-wheel: $(BIN)/.installed  ## build the wheel, install it in a fresh venv, check `studio serve`
+	$(BIN)/python .ci/check_wheel.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache

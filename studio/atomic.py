@@ -9,9 +9,10 @@ from pathlib import Path
 from typing import IO
 
 
-def atomic_write(path: str | Path, write: Callable[[IO[bytes]], None]) -> Path:
+def atomic_write(path: str | Path, write: Callable[[IO[bytes]], object]) -> Path:
     """Write ``path`` through ``write(stream)`` so that readers see the old file or the
-    whole new one, never a part; on any failure nothing is left behind."""
+    whole new one, never a part; on any failure nothing is left behind. What ``write``
+    returns (e.g. a byte count) is ignored."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)

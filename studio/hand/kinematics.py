@@ -17,7 +17,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-import pinocchio as pin  # type: ignore[import-untyped]
+import pinocchio as pin
 
 from studio.errors import HandModelError, choices
 from studio.hand.generate import urdf_from_spec

@@ -12,7 +12,7 @@ is the reference, solving frame after frame as a per-step-Jacobian IK does.
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin  # type: ignore[import-untyped]
+import pinocchio as pin
 
 from studio.errors import NotFittedError
 from studio.hand.joints import JOINT_NAMES

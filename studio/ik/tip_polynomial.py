@@ -20,7 +20,7 @@ form needs two trig calls, three outer products and one matmul into preallocated
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin  # type: ignore[import-untyped]
+import pinocchio as pin
 
 from studio.errors import HandModelError
 from studio.hand.joints import FINGERS, N_JOINTS

@@ -112,8 +112,8 @@ def _visual(visual, materials: dict) -> Visual:
     return Visual(
         shape,
         size,
-        tuple(origin[:3, 3].tolist()),  # type: ignore[arg-type]
-        tuple(wxyz_from_matrix(origin[:3, :3]).tolist()),  # type: ignore[arg-type]
+        tuple(origin[:3, 3].tolist()),
+        tuple(wxyz_from_matrix(origin[:3, :3]).tolist()),
         _rgb(visual, materials),
     )
 
@@ -127,7 +127,7 @@ def parse_urdf(urdf: str) -> tuple[LinkNode, ...]:
     Returns:
         One :class:`LinkNode` per link; the root is :data:`ROOT_NODE`.
     """
-    import yourdfpy  # type: ignore[import-untyped]
+    import yourdfpy
 
     robot = yourdfpy.URDF.load(
         io.StringIO(urdf),
@@ -154,8 +154,9 @@ def parse_urdf(urdf: str) -> tuple[LinkNode, ...]:
         revolute = joint is not None and joint.type in ("revolute", "continuous")
         if joint is not None and not revolute and joint.type != "fixed":
             raise HandModelError(f"joint {joint.name!r}: only revolute and fixed joints render")
-        axis = np.asarray(joint.axis, dtype=float) if revolute else np.zeros(3)
-        if revolute:
+        axis = np.zeros(3)
+        if joint is not None and revolute:
+            axis = np.asarray(joint.axis, dtype=np.float64)
             axis = axis / np.linalg.norm(axis)
         out.append(
             LinkNode(
@@ -163,8 +164,8 @@ def parse_urdf(urdf: str) -> tuple[LinkNode, ...]:
                 node=node,
                 joint=None if joint is None else joint.name,
                 revolute=revolute,
-                position=tuple(origin[:3, 3].tolist()),  # type: ignore[arg-type]
-                wxyz=tuple(wxyz_from_matrix(origin[:3, :3]).tolist()),  # type: ignore[arg-type]
+                position=tuple(origin[:3, 3].tolist()),
+                wxyz=tuple(wxyz_from_matrix(origin[:3, :3]).tolist()),
                 axis=tuple(axis.tolist()),  # type: ignore[arg-type]
                 visuals=tuple(_visual(v, materials) for v in links[name].visuals),
             )
