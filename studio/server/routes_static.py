@@ -18,9 +18,9 @@ from fastapi.staticfiles import StaticFiles
 from studio import __version__
 from studio.errors import FormatError
 from studio.gloves.library import shipped_glove_maps
-from studio.recognition.classify import NORMS
 from studio.server.deps import State
 from studio.server.errors import NotFoundError
+from studio.spec import PARAM_BY_NAME, PARAMS, config_entry
 
 
 def find_frontend() -> Path:
@@ -37,7 +37,6 @@ def find_frontend() -> Path:
 FRONTEND_DIR = find_frontend()
 VENDOR_FILES = ("bokeh.min.js", "bokeh-api.min.js")
 UPLOAD_FORMATS = ("auto", "mcap", "csv", "ninapro")
-METHODS = ("fce", "gk", "fcm")
 
 PAGE_HEADERS = {"origin-agent-cluster": "?1"}
 """Asks the browser to keep the page in an agent cluster (and, where it can, a process) of
@@ -82,38 +81,19 @@ def merge_presets(labels: list[str]) -> dict[str, str]:
     return presets
 
 
-def _bounds(field) -> list[float]:
-    """[lower, upper] of a numeric pydantic field (ge/gt and le/lt constraints)."""
-    lo = hi = None
-    for item in field.metadata:
-        lo = next(
-            (getattr(item, k) for k in ("ge", "gt") if getattr(item, k, None) is not None), lo
-        )
-        hi = next(
-            (getattr(item, k) for k in ("le", "lt") if getattr(item, k, None) is not None), hi
-        )
-    return [lo, hi]
-
-
 @router.get("/api/config", summary="what the page's controls offer, and their defaults")
 def config(state: State) -> dict[str, Any]:
-    from studio.server.schemas import ModelParameters
-
-    fields = ModelParameters.model_fields
+    """Generated from ``studio.spec.PARAMS``: the page hard-codes no default or limit."""
+    numeric = [p for p in PARAMS if not p.options]
     return {
         "version": __version__,
         "viewer": {"enabled": state.viewer is not None},
-        "defaults": {
-            "c": fields["c"].default,
-            "m": fields["m"].default,
-            "m_proj": fields["m_proj"].default,
-            "method": fields["method"].default,
-            "combine": fields["combine"].default,
-            "n_steps": fields["n_steps"].default,
-        },
-        "limits": {key: _bounds(fields[key]) for key in ("c", "m", "m_proj")},
-        "methods": list(METHODS),
-        "norms": list(NORMS),
+        "parameters": [config_entry(p) for p in PARAMS],
+        "defaults": {p.field: p.default for p in PARAMS},
+        "limits": {p.field: [p.low, p.high] for p in numeric},
+        "choices": {p.field: list(p.options) for p in PARAMS if p.options},
+        "methods": list(PARAM_BY_NAME["method"].options),
+        "norms": list(PARAM_BY_NAME["norm"].options),
         "merge_presets": merge_presets(state.store.labels()),
         "sensor_maps": shipped_glove_maps(),
         "formats": list(UPLOAD_FORMATS),
