@@ -27,6 +27,7 @@ from studio.errors import StudioError
 from studio.primitives import GraspLibrary
 from studio.saved_sessions import DatasetMismatchError, SessionExistsError
 from studio.server.errors import NotFoundError, UploadTooLargeError
+from studio.server.security import AccessMiddleware, AccessPolicy
 from studio.server.state import StudioState
 from studio.server.uploads import BodyLimitMiddleware
 
@@ -100,6 +101,7 @@ def create_app(
     library: GraspLibrary | None = None,
     extensions: Sequence[Extension] = (),
     sessions_dir: Path | None = None,
+    access: AccessPolicy | None = None,
 ) -> FastAPI:
     """Build the studio's web app on a dataset folder.
 
@@ -112,6 +114,9 @@ def create_app(
         extensions: hooks called with ``(app, state)`` after the routes are installed.
         sessions_dir: where studio sessions are saved (None: the dataset folder's parent,
             ``sessions/`` for ``sessions/demo``).
+        access: trusted hosts, same-origin writes and the token
+            (:mod:`studio.server.security`); ``studio serve`` always gives one. None: no
+            such checks (an app embedded in tests or behind a proxy of its own).
 
     Raises:
         FormatError: ``data_dir`` is not a folder.
@@ -137,6 +142,9 @@ def create_app(
         app.include_router(module.router)
     install_page(app)
     app.add_middleware(BodyLimitMiddleware, limit=state.max_upload_bytes)
+    if access is not None:  # outermost: a refused request is never read
+        app.add_middleware(AccessMiddleware, policy=access)
+        state.access = access
     for extension in extensions:
         extension(app, state)
     return app

@@ -29,6 +29,21 @@ def add_parser(sub) -> None:
     )
     p.add_argument("--port", type=int, default=8000, help="TCP port (default 8000)")
     p.add_argument(
+        "--allowed-host",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help="a host name the server answers to besides the loopback names and --host "
+        "(repeatable; e.g. the machine's name when --host 0.0.0.0). Requests naming any other "
+        "Host are refused (DNS rebinding)",
+    )
+    p.add_argument(
+        "--token",
+        default=None,
+        help="access token to require (default: none on a loopback --host; a random one, "
+        "printed at start, otherwise)",
+    )
+    p.add_argument(
         "--data",
         type=Path,
         default=Path("sessions/demo"),
@@ -118,22 +133,29 @@ def run(args: argparse.Namespace) -> int:
         print(
             f"studio: session {saved.name!r} saved {saved.saved_at}: {len(library.labels)} grasps"
         )
+    from studio.server.security import AccessPolicy
+
+    access = AccessPolicy.for_listening(args.host, args.allowed_host, args.token)
     app = create_app(
         args.data,
         int(args.max_upload_mb * 2**20),
         library,
         extensions_from(args),
         sessions_dir=sessions_dir,
+        access=access,
     )
     store = app.state.studio.store
     host = f"[{args.host}]" if ":" in args.host else args.host
     print(f"studio: {len(store.ids())} recordings of {len(store.labels())} grasps from {args.data}")
     for name, err in store.load_errors.items():
         print(f"studio: skipped {name}: {err}")
+    query = f"?token={access.token}" if access.token else ""
     print(
-        f"studio: serving on http://{host}:{args.port}  (API docs: http://{host}:{args.port}/docs)",
+        f"studio: serving on http://{host}:{args.port}/{query}  "
+        f"(API docs: http://{host}:{args.port}/docs{query})",
         flush=True,
     )
+    print(f"studio: answering to hosts {', '.join(sorted(access.allowed_hosts))}", flush=True)
     viewer = app.state.studio.viewer
     if viewer is None:
         print("studio: 3D viewer disabled (--no-viewer)", flush=True)

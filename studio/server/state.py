@@ -107,6 +107,7 @@ class StudioState:
         self.events = Events()
         self.sessions_dir = Path(sessions_dir) if sessions_dir else self.store.folder.parent
         self.viewer: Any = None
+        self.access: Any = None  # the AccessPolicy studio serve installed, if any
 
     def workspace(self, session: str) -> Workspace:
         """The session's view of the core: the shared dataset and cache, its own library."""
