@@ -175,3 +175,19 @@ def test_a_real_server_refuses_rebinding_and_cross_site_forms(data):
     finally:
         proc.terminate()
         proc.wait(timeout=20)
+
+
+def test_no_request_makes_the_server_read_a_path(data, tmp_path):
+    secret = tmp_path / "secret.json"
+    secret.write_text(json.dumps({"name": "x", "channels": [], "private_key": 1}))
+    client = client_for(data, AccessPolicy.for_listening("127.0.0.1"))
+    csv = "time,a\n0,1\n0.1,2\n"
+    for url in ("/api/recordings", "/api/classify"):
+        for value in (str(secret), "/etc/passwd", "/dev/zero", "../../secret.json"):
+            r = client.post(
+                url, files={"file": ("a.csv", csv)}, data={"sensor_map": value, "label": "x"}
+            )
+            assert r.status_code == 400, (url, value, r.text)
+            msg = r.json()["error"]
+            assert "unknown sensor map" in msg and "cyberglove18" in msg
+            assert "private_key" not in msg and "not valid JSON" not in msg

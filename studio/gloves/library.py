@@ -42,6 +42,22 @@ def shipped_glove_maps() -> list[str]:
     )
 
 
+def load_shipped_glove_map(name: str) -> SensorMap:
+    """A shipped sensor map by name only: never a path (for requests from a client, which
+    must not make the server read its files).
+
+    Raises:
+        SensorMapError: not a shipped name (the message lists them).
+    """
+    shipped = shipped_glove_maps()
+    if not isinstance(name, str) or name not in shipped:
+        raise SensorMapError(
+            f"unknown sensor map {str(name)[:80]!r}; shipped maps: {choices(shipped)} "
+            "(or upload the map's JSON as map_file)"
+        )
+    return load_glove_map(name)
+
+
 def load_glove_map(name_or_path: str | Path | SensorMap) -> SensorMap:
     """A sensor map by shipped name or from a JSON file.
 

@@ -21,7 +21,7 @@ from typing import Any
 from fastapi import UploadFile
 
 from studio.errors import StudioError, choices
-from studio.gloves.library import load_glove_map
+from studio.gloves.library import load_glove_map, load_shipped_glove_map
 from studio.primitives.normalise import DEFAULT_STEPS, normalised_demo
 from studio.recordings.dataset import unique_file_names
 from studio.recordings.duplicates import split_new
@@ -100,7 +100,7 @@ def _read(req: ImportRequest, work: Path, limit: int) -> list[Recording]:
         map_path = copy_upload(req.map_file, work / "map", limit, "map.json")
         sensor_map = load_glove_map(map_path)
     elif req.sensor_map:
-        sensor_map = load_glove_map(req.sensor_map)
+        sensor_map = load_shipped_glove_map(req.sensor_map)  # a name, never a server path
     recs = import_path(path, fmt, sensor_map, None, **req.options)
     if not recs:
         raise UploadError(f"{path.name}: holds no recordings")
