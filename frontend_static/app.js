@@ -16,8 +16,10 @@ const studio = {
   lastRedraw: null,
   player: { x: 1, t: 0, playing: false, direction: 1, speed: 1, mode: "model", frames: 0 },
   classify: null,
-  // the session's grasp library as the page last learned it (a fit, fit all, a loaded session)
-  library: { labels: [], params: null },
+  // the session's grasp library as the page last learned it (every fit response carries it):
+  // labels, the spec they were fitted with (REST field names), demonstrations per grasp, and
+  // `differs`, the page's parameters that differ from the library's (adding would restart it)
+  library: { labels: [], spec: null, demonstrations: {}, differs: [] },
   viewerShown: null, // {clients, ms} once the viewer's iframe is shown
 };
 window.studio = studio;
@@ -32,21 +34,29 @@ const ctx = {
   grid: null,
   player: null,
   timeline: null,
-  nSteps: 33,
+  nSteps: null, // time steps N of the plotted model (its plot.steps), first /api/config's default
   listeners: { library: [], recordings: [], selection: [] },
 };
 
-function sliderValue(id) {
-  return Number($(id).value);
+/** The parameters on the sliders (and the method select); the others are under Advanced. */
+const SLIDERS = ["c", "m", "m_proj"];
+
+/** [{def, el}] per /api/config `parameters` entry: its control (slider, select, number). */
+let paramControls = [];
+
+function readParam(def, el) {
+  if (def.type === "str") return el.value;
+  if (el.value === "") return null; // an emptied number box: the server names the field
+  const v = Number(el.value);
+  return def.type === "int" && el.type === "range" ? Math.round(v) : v;
 }
 
-/** The model parameters of the sliders and the method select. */
-ctx.params = () => ({
-  c: Math.round(sliderValue("c")),
-  m: sliderValue("m"),
-  m_proj: sliderValue("m_proj"),
-  method: $("method").value,
-});
+/** Every model parameter of /api/config, from its control: sent with every fit. */
+ctx.params = () => {
+  const p = {};
+  for (const { def, el } of paramControls) p[def.name] = readParam(def, el);
+  return p;
+};
 
 /** {grasp, recording}: the selected grasp label and recording id ('' = all demonstrations). */
 ctx.selection = () => ({ grasp: $("grasp").value, recording: $("recording").value });
@@ -59,35 +69,107 @@ ctx.focusRecording = () => {
   return { id: null, chosen: false };
 };
 
+/** Decimals that show a step of `step` (0.05 -> 2). */
+function decimalsOf(step) {
+  const s = Number(step);
+  return Number.isFinite(s) && s > 0 && s < 1 ? Math.min(6, Math.ceil(-Math.log10(s) - 1e-9)) : 0;
+}
+
 function showSliderValues() {
-  $("c-value").textContent = String(Math.round(sliderValue("c")));
-  $("m-value").textContent = sliderValue("m").toFixed(2);
-  $("m_proj-value").textContent = sliderValue("m_proj").toFixed(2);
+  for (const id of SLIDERS) {
+    const el = $(id);
+    const d = el.dataset.decimals === undefined ? 2 : Number(el.dataset.decimals);
+    $(`${id}-value`).textContent = Number(el.value).toFixed(d);
+  }
 }
 
 // ------------------------------------------------------------------ library
-function paramsText(p) {
-  if (!p) return "";
-  return `c=${p.c}, m=${Number(p.m).toFixed(2)}, m_proj=${Number(p.m_proj).toFixed(2)}, ${p.method}`;
+function fmtValue(v) {
+  if (typeof v !== "number") return String(v);
+  return Number.isInteger(v) ? String(v) : String(Number(v.toPrecision(4)));
 }
 
-/** Record the session's library (its grasp labels and the parameters they were fitted with). */
+/** "c=10, m=2, m_proj=2, fce": the main parameters of a spec (or of the page's params). */
+function paramsText(p) {
+  if (!p) return "";
+  return ["c", "m", "m_proj"].filter((k) => p[k] !== undefined)
+    .map((k) => `${k}=${fmtValue(p[k])}`).concat(p.method ? [p.method] : []).join(", ");
+}
+
+/** The same value for a parameter (numbers to 1e-9 relative)? */
+function sameValue(a, b) {
+  if (typeof a === "number" && typeof b === "number") return Math.abs(a - b) <= 1e-9 * Math.max(1, Math.abs(a), Math.abs(b));
+  return a === b;
+}
+
+/** The library's spec in words: c, m, m_proj, method, combine, n_steps, and any other
+ * parameter that is not at /api/config's default. */
+function specText(spec) {
+  if (!spec) return "";
+  const shown = ["c", "m", "m_proj", "method", "combine", "n_steps"];
+  const defaults = (ctx.config && ctx.config.defaults) || {};
+  const extra = Object.keys(spec).filter((k) => !shown.includes(k) && k in defaults && !sameValue(spec[k], defaults[k]));
+  return shown.concat(extra).filter((k) => spec[k] !== undefined)
+    .map((k) => (k === "method" ? spec[k] : `${k}=${fmtValue(spec[k])}`)).join(" · ");
+}
+
+/** The page's parameters that differ from the library's and would restart it on Add
+ * (recognition parameters - features, norm - do not: they never change a fitted model). */
+function libraryDiff() {
+  const lib = ctx.library;
+  if (!lib.labels.length || !lib.spec) return [];
+  const p = ctx.params();
+  return paramControls.filter(({ def }) => def.group !== "recognition" && def.name in lib.spec
+    && !sameValue(p[def.name], lib.spec[def.name])).map(({ def }) => def.name);
+}
+
+const shortList = (labels, k = 4) => (labels.length <= k + 1 ? labels.join(", ")
+  : `${labels.slice(0, k).join(", ")} +${labels.length - k} more`);
+
+/** Show the library (from a fit, Fit all, the start-up's GET /api/models or a loaded session)
+ * and whether the page's parameters differ from it. Called after every fit's paint: the DOM
+ * is touched only when something shown changed. */
 let libraryShown = "";
-ctx.setLibrary = (labels, params, warning = "") => {
-  ctx.library = { labels: [...labels], params: params || ctx.library.params };
-  studio.library = ctx.library;
-  const key = JSON.stringify([labels, ctx.library.params, warning]);
+let libraryState = "";
+let libraryWarning = "";
+ctx.setLibrary = (state = null, warning = null) => {
+  if (state) {
+    const got = JSON.stringify(state);
+    if (got !== libraryState) libraryWarning = ""; // a warning lasts while its library does
+    libraryState = got;
+    ctx.library = { labels: [...state.grasps], spec: state.spec || null, demonstrations: state.demonstrations || {}, differs: [] };
+  }
+  if (warning !== null) libraryWarning = warning;
+  warning = libraryWarning;
+  const lib = ctx.library;
+  lib.differs = libraryDiff();
+  studio.library = lib;
+  const key = JSON.stringify([lib.labels, lib.spec, lib.demonstrations, lib.differs, warning]);
   if (key === libraryShown) return; // a refit that changed nothing here: no DOM work
   libraryShown = key;
-  const el = $("library-note");
-  const n = labels.length;
-  el.classList.toggle("warn", Boolean(warning));
-  el.innerHTML = n === 0
-    ? "empty: fit a grasp, or <b>Fit all grasps</b> to classify"
-    : `<b>${n}</b> grasp${n === 1 ? "" : "s"} · ${esc(paramsText(ctx.library.params))}`
+  const n = lib.labels.length;
+  const note = $("library-note");
+  note.classList.toggle("warn", Boolean(warning));
+  note.innerHTML = n === 0
+    ? "empty: <b>Add to library</b> or <b>Fit all grasps</b> to classify and replay"
+    : `<b>${n}</b> grasp${n === 1 ? "" : "s"}: ${esc(shortList(lib.labels))}`
       + (warning ? `<br><span class="warn-text">${esc(warning)}</span>` : "");
-  el.title = labels.join(", ");
-  for (const fn of ctx.listeners.library) fn(ctx.library);
+  note.title = lib.labels.map((l) => `${l} (${lib.demonstrations[l] ?? "?"} demonstrations)`).join("\n");
+  const spec = $("library-spec");
+  spec.textContent = n ? `fitted with ${specText(lib.spec)}` : "";
+  spec.title = n && lib.spec ? Object.entries(lib.spec).map(([k, v]) => `${k} = ${v}`).join("\n") : "";
+  const diff = $("library-diff");
+  diff.hidden = lib.differs.length === 0;
+  if (lib.differs.length) {
+    const p = ctx.params();
+    const was = lib.differs.map((k) => `${k} = ${fmtValue(lib.spec[k])}`).join(", ");
+    const now = lib.differs.map((k) => `${k} = ${fmtValue(p[k])}`).join(", ");
+    diff.innerHTML = `<b>≠</b> the library was fitted with ${esc(was)} (here ${esc(now)}): adding now restarts it`;
+    diff.title = "Every grasp of a library has the same parameters (recognition compares their "
+      + "centre matrices). Add to library with other parameters starts a new library with that grasp "
+      + "alone; Fit all grasps refits every grasp with the page's parameters.";
+  }
+  for (const fn of ctx.listeners.library) fn(lib);
 };
 
 // ------------------------------------------------------------------ recordings and selection
@@ -125,6 +207,15 @@ function selectionNote() {
   for (const info of ctx.recordings.values()) if (info.label === grasp) n += 1;
   $("selection-note").textContent = !grasp ? "no recordings in the dataset"
     : recording ? `fitting 1 demonstration of ${grasp}` : `fitting ${n} demonstrations of ${grasp}`;
+  // the library takes a grasp's model from all its demonstrations, whatever is selected
+  const add = $("add-to-library");
+  add.disabled = !grasp;
+  add.textContent = grasp ? `Add ${grasp} to library` : "Add to library";
+  add.title = !grasp ? "no recordings in the dataset"
+    : `Fit ${grasp} on all its ${n} demonstration${n === 1 ? "" : "s"} with the page's parameters and put it in the library`
+      + (recording ? ` (not only the selected recording ${recording}: a library model is the grasp's, from all its demonstrations)` : "")
+      + ". Moving the sliders never changes the library.";
+  add.dataset.demonstrations = String(n);
 }
 
 ctx.refreshRecordings = async () => {
@@ -141,9 +232,10 @@ ctx.refreshRecordings = async () => {
 // ------------------------------------------------------------------ fitting (coalesced)
 const fit = { inFlight: false, pending: null, drawnKey: null };
 
-function selectionKey() {
+/** What the plotted originals depend on: the selection and the time steps N. */
+function selectionKey(body) {
   const { grasp, recording } = ctx.selection();
-  return recording ? `rec:${recording}` : `label:${grasp}`;
+  return `${recording ? `rec:${recording}` : `label:${grasp}`}|N=${body.n_steps}`;
 }
 
 /**
@@ -168,10 +260,12 @@ function eventTime(ev) {
   return ev && ev.timeStamp > 0 && ev.timeStamp <= now ? ev.timeStamp : now;
 }
 
-function fitBody(includeOriginals) {
+/** A look at the selection's model (never add_to_library: exploring is not training). */
+function fitBody() {
   const { grasp, recording } = ctx.selection();
   const body = { ...ctx.params(), grid: 200 };
   if (recording) body.recording_ids = [recording]; else body.label = grasp;
+  const includeOriginals = selectionKey(body) !== fit.drawnKey;
   body.include_originals = includeOriginals;
   // a slider refit of a paused hand draws fingertips only: the joint-angle model is fitted
   // (GET /api/models/{grasp}/joints) when the sliders rest and the hand takes the model
@@ -183,9 +277,8 @@ async function runFit(job) {
   fit.inFlight = true;
   const spinner = $("fit-busy");
   if (spinner.hidden) spinner.hidden = false;
-  const key = selectionKey();
-  const includeOriginals = key !== fit.drawnKey;
-  const body = fitBody(includeOriginals);
+  const body = fitBody();
+  const key = selectionKey(body);
   const tSend = performance.now();
   let resp = null;
   try {
@@ -207,6 +300,7 @@ async function runFit(job) {
   if (plot.originals) {
     ctx.grid.setOriginals(plot);
     fit.drawnKey = key;
+    ctx.nSteps = plot.steps.length;
   }
   const counts = ctx.grid.setModel(plot);
   if (pending) runFit(pending);
@@ -218,11 +312,9 @@ async function runFit(job) {
   ctx.grid.markCentres(counts);
   if ($("fit-busy").hidden === fit.inFlight) $("fit-busy").hidden = !fit.inFlight;
   // at once on the first fit, on a loaded session and on a new selection (new originals)
-  scheduleHandUpdate(resp, !studio.ready || job.trigger === "load" || Boolean(plot.originals));
+  scheduleHandUpdate(resp, body, !studio.ready || job.trigger === "load" || Boolean(plot.originals));
   showSummary(resp, body, tRecv - tSend);
-  ctx.setLibrary(resp.library, { c: body.c, m: body.m, m_proj: body.m_proj, method: body.method },
-    resp.library_reset ? `parameters changed: the library was restarted with ${resp.label} only`
-      + " (Fit all grasps to refit the others)" : "");
+  ctx.setLibrary(resp.library); // unchanged by this look, but the parameters may now differ
   studio.redraws += 1;
   studio.lastRedraw = {
     c: body.c,
@@ -247,7 +339,7 @@ async function runFit(job) {
 
 /** How long the sliders must rest before a paused hand takes the refitted model [ms]. */
 const HAND_SETTLE_MS = 250;
-const hand = { timer: 0, resp: null, seq: 0 };
+const hand = { timer: 0, resp: null, body: null, seq: 0 };
 
 /**
  * The plots redraw on every refit; the 3D hand takes the new model when the sliders rest
@@ -255,30 +347,35 @@ const hand = { timer: 0, resp: null, seq: 0 };
  * Its software-rendered WebGL frame would otherwise compete with the plots for the CPU on
  * every step of a slider drag.
  */
-function scheduleHandUpdate(resp, now) {
+function scheduleHandUpdate(resp, body, now) {
   hand.resp = resp;
+  hand.body = body;
   clearTimeout(hand.timer);
   if (now || studio.player.playing) {
-    updateHand(resp);
+    updateHand(resp, body);
     return;
   }
   hand.timer = setTimeout(() => {
-    if (!fit.inFlight && fit.pending === null) updateHand(hand.resp);
-    else scheduleHandUpdate(hand.resp, false);
+    if (!fit.inFlight && fit.pending === null) updateHand(hand.resp, hand.body);
+    else scheduleHandUpdate(hand.resp, hand.body, false);
   }, HAND_SETTLE_MS);
 }
 
-/** The model's joint angles to the player, fetched first when the fit left them out. */
-async function updateHand(resp) {
+/**
+ * The model's joint angles to the player. A slider refit leaves them out; once the sliders
+ * rest the same look is fitted again with its joint-angle model (the explored model is not
+ * in the library, so GET /api/models/{grasp}/joints cannot give it).
+ */
+async function updateHand(resp, body) {
   const seq = ++hand.seq;
   const plot = resp.plot;
   if (!plot.joints) {
     try {
-      const got = await api(
-        `/api/models/${encodeURIComponent(resp.label)}/joints?grid=${plot.grid.length}`,
-      );
-      plot.joints = got.joints;
-      plot.duration_s = got.duration_s;
+      const got = await api("/api/fit", {
+        json: { ...body, include_originals: false, include_joints: true },
+      });
+      plot.joints = got.plot.joints;
+      plot.duration_s = got.plot.duration_s;
     } catch (exc) {
       showError(exc, "3D hand");
       return;
@@ -308,14 +405,49 @@ function updatePlayerModel(resp) {
   }));
 }
 
+const perFinger = (err, digits) => Object.entries(err || {})
+  .map(([f, v]) => `${esc(f)} <b>${Number(v).toFixed(digits)}</b>`).join(" ");
+const perFingerText = (err, digits, unit) => Object.entries(err || {})
+  .map(([f, v]) => `${f} ${Number(v).toFixed(digits)} ${unit}`).join(", ");
+
+const ERROR_HELP = "model error: RMS distance of the TS model from the mean trajectory of the "
+  + "demonstrations it was fitted on (over the N steps and x, y, z): how well the model follows "
+  + "the motion; it falls as c rises.\n"
+  + "spread of the demos: RMS distance of the demonstrations from their mean trajectory: how much "
+  + "the demonstrations differ from each other. A property of the data, no parameter lowers it "
+  + "(0 for one demonstration).";
+
+/** The error line above the plots: model error and spread of the demos per finger
+ * (`approximation_mm`, `spread_mm`), or the older single figure `fingertip_rms_mm`. */
+function errorLine(s) {
+  if (s.approximation_mm) {
+    const one = s.demonstrations === 1;
+    const spread = one ? "<b>0</b> (one demonstration)" : perFinger(s.spread_mm, 1);
+    const joints = s.joint_approximation_deg
+      ? `\n\njoint angles: model error ${perFingerText(s.joint_approximation_deg, 2, "deg")}`
+        + `; spread of the demos ${perFingerText(s.joint_spread_deg, 1, "deg")}` : "";
+    return {
+      html: `<span class="err-part" data-kind="approximation">model error [mm] ${perFinger(s.approximation_mm, 2)}</span>`
+        + `<br><span class="err-part" data-kind="spread">spread of the demos [mm] ${spread}</span>`,
+      title: ERROR_HELP + joints,
+    };
+  }
+  const joints = s.joint_rms_deg ? `\njoint angles: ${perFingerText(s.joint_rms_deg, 2, "deg")}` : "";
+  return {
+    html: `RMS error [mm] ${perFinger(s.fingertip_rms_mm, 2)}`,
+    title: "RMS distance of the model from every demonstration (model error and spread of the "
+      + `demos together)${joints}`,
+  };
+}
+
 function showSummary(resp, body, ms) {
   const s = resp.summary || {};
-  const err = s.fingertip_rms_mm || {};
-  const parts = Object.entries(err).map(([f, v]) => `${esc(f)} <b>${Number(v).toFixed(2)}</b>`);
   const demos = s.demonstrations !== undefined ? `${s.demonstrations} demo${s.demonstrations === 1 ? "" : "s"}` : "";
-  $("summary-errors").innerHTML = `<span class="lbl">${esc(resp.label)}</span> ${demos} · `
-    + `RMS error [mm] ${parts.join(" ")}`
+  const line = errorLine(s);
+  const el = $("summary-errors");
+  el.innerHTML = `<span class="lbl">${esc(resp.label)}</span> ${demos} · ${line.html}`
     + `${s.converged === false ? ' · <span class="warn-text">not converged</span>' : ""}`;
+  el.title = line.title;
   $("fit-time").textContent = `fit ${Math.round(ms)} ms`;
   const tc = s.time_centers || resp.plot.time_centers;
   if (tc && tc.length) {
@@ -327,7 +459,11 @@ function showSummary(resp, body, ms) {
   }
 }
 
-// ------------------------------------------------------------------ fit all grasps
+// ------------------------------------------------------------------ training: the library
+const RESTART_NOTE = (label) => `the parameters differed from the library's: it was restarted with ${label} alone`
+  + " (Fit all grasps to refit the others)";
+
+/** Fit every grasp of the dataset with the page's parameters: the session's new library. */
 async function fitAll() {
   const btn = $("fit-all");
   const bar = $("fit-all-progress");
@@ -339,9 +475,9 @@ async function fitAll() {
     setStatus("Fitting every grasp of the dataset…", "busy");
     try {
       const resp = await api("/api/fit/all", { json: p });
-      ctx.setLibrary(resp.library, p);
+      ctx.setLibrary(resp.library, "");
       note.textContent = `${resp.fitted} grasps fitted in ${Number(resp.seconds).toFixed(2)} s`;
-      setStatus(`Library: ${resp.library.length} grasps fitted in ${Number(resp.seconds).toFixed(2)} s`, "ok");
+      setStatus(`Library: ${resp.library.grasps.length} grasps fitted in ${Number(resp.seconds).toFixed(2)} s`, "ok");
     } catch (exc) {
       note.textContent = "fitting failed";
       throw exc;
@@ -351,13 +487,39 @@ async function fitAll() {
   });
 }
 
+/**
+ * Put the selected grasp's model into the library: fitted on ALL its demonstrations with the
+ * page's parameters, even when one recording is selected (a library model is a grasp's; the
+ * button's text and tooltip say so). The plots keep showing the selection.
+ */
+async function addToLibrary() {
+  const btn = $("add-to-library");
+  const { grasp, recording } = ctx.selection();
+  if (!grasp) return;
+  await withBusy(btn, "add to library", async () => {
+    const n = Number(btn.dataset.demonstrations || 0);
+    setStatus(`Fitting ${grasp} on its ${n} demonstrations for the library…`, "busy");
+    const resp = await api("/api/fit", {
+      json: { ...ctx.params(), label: grasp, add_to_library: true, include_originals: false, grid: 2 },
+    });
+    ctx.setLibrary(resp.library, resp.library_reset ? RESTART_NOTE(resp.label) : null);
+    const k = resp.recording_ids.length;
+    setStatus(`Added ${resp.label} to the library (${k} demonstration${k === 1 ? "" : "s"}`
+      + `${recording ? `, not only ${recording}` : ""}, ${paramsText(ctx.params())})`
+      + (resp.library_reset ? " · the library was restarted: its parameters differed" : ""), "ok");
+    $("fit-all-note").textContent = "";
+  });
+}
+
 // ------------------------------------------------------------------ page parameters (sessions)
 ctx.pageParams = () => ({
   ...ctx.params(),
   grasp: $("grasp").value,
   recording: $("recording").value,
-  norm: $("classify-norm").value,
+  classify_norm: $("classify-norm").value,
+  classify_features: $("classify-features").value,
   merge: $("classify-merge").value,
+  in_sample: $("classify-in-sample").checked,
   speed: Number($("speed").value),
   mode: $("mode").value,
   replay_grasp: $("replay-grasp").value,
@@ -369,55 +531,53 @@ function setIfOffered(select, value) {
   if ([...select.options].some((o) => o.value === v)) select.value = v;
 }
 
-/** The server's accepted range of a slider's parameter (/api/config `limits`), or null. */
-function limitsOf(id) {
-  const lim = ctx.config && ctx.config.limits ? ctx.config.limits[id] : null;
-  return Array.isArray(lim) && lim.length === 2 ? [Number(lim[0]), Number(lim[1])] : null;
+/** A parameter's range as the server accepts it: "[2, 30]" or "(1, 10]". */
+function rangeText(def) {
+  return `${def.min_open ? "(" : "["}${fmtValue(def.min)}, ${fmtValue(def.max)}]`;
 }
 
 /**
- * Set a slider to a value. A value outside the slider's range widens the range to include
- * it (the server's limits still apply); a value outside the server's limits is clamped to
- * them. Returns a note for the user about what was done ("" when the value fitted).
+ * Set a number control (slider or box) to a value; a value outside the server's limits
+ * (/api/config) is clamped to them. Returns a note for the user ("" when the value fitted).
  */
-function setSlider(id, value) {
-  const el = $(id);
+function setNumber(def, el, value) {
   if (value === undefined || value === null || !Number.isFinite(Number(value))) return "";
-  let v = id === "c" ? Math.round(Number(value)) : Number(value);
+  let v = def.type === "int" ? Math.round(Number(value)) : Number(value);
   let note = "";
-  const lim = limitsOf(id);
-  // m and m_proj must be strictly above their lower bound (1): a value at or below it
-  // becomes one slider step above it
-  const open = id !== "c";
-  if (lim && (v < lim[0] || (open && v === lim[0]) || v > lim[1])) {
-    const clamped = v > lim[1] ? lim[1] : open ? lim[0] + 0.05 : lim[0];
-    const range = id === "c" ? `${lim[0]}..${lim[1]}` : `(${lim[0]}, ${lim[1]}]`;
-    note = `${id}=${v} is outside the server's limits ${range}: using ${clamped}`;
+  const lo = Number(el.min);
+  const hi = Number(el.max);
+  if (v < lo || v > hi || (def.min_open && v <= def.min)) {
+    const clamped = v > hi ? hi : lo;
+    note = `${def.name}=${v} is outside the server's limits ${rangeText(def)}: using ${clamped}`;
     v = clamped;
   }
-  const base = Number(el.min); // the slider's step grid: base + k * step
-  if (v < Number(el.min) || v > Number(el.max)) {
-    el.min = String(Math.min(v, Number(el.min)));
-    el.max = String(Math.max(v, Number(el.max)));
-    note = note || `${id}=${v} is beyond the slider's usual range: widened it to ${el.min}..${el.max}`;
-  }
   // a range input snaps its value to min + k * step: a value off the grid needs a free step
-  // (a widened min off the grid too, or every later value would snap to the new grid)
   const step = Number(el.step);
-  const k = (v - base) / step;
-  if (step > 0 && Math.abs(k - Math.round(k)) > 1e-6) el.step = "any";
+  const k = (v - lo) / step;
+  if (el.type === "range" && step > 0 && Math.abs(k - Math.round(k)) > 1e-6) el.step = "any";
   el.value = String(v);
   return note;
 }
 
-/**
- * Restore the page from saved parameters (a loaded session) and refit.
- * Returns notes about slider values that needed a wider range or were clamped.
- */
-ctx.restore = (p, libraryLabels) => {
-  const notes = ["c", "m", "m_proj"].map((id) => setSlider(id, p[id])).filter(Boolean);
-  setIfOffered($("method"), p.method);
+/** Set every parameter control present in `p` (a saved session's parameters). */
+function setParams(p) {
+  const notes = [];
+  for (const { def, el } of paramControls) {
+    if (!(def.name in p)) continue;
+    if (def.options) setIfOffered(el, p[def.name]);
+    else notes.push(setNumber(def, el, p[def.name]));
+  }
   showSliderValues();
+  showMethodOptions();
+  return notes.filter(Boolean);
+}
+
+/**
+ * Restore the page from saved parameters (a loaded session) and refit; `library` is the
+ * session's library state (GET /api/models). Returns notes about clamped values.
+ */
+ctx.restore = (p, library) => {
+  const notes = setParams(p);
   setIfOffered($("grasp"), p.grasp);
   if (p.recording && ctx.recordings.has(p.recording)) {
     $("recording").value = p.recording;
@@ -427,11 +587,13 @@ ctx.restore = (p, libraryLabels) => {
   }
   selectionNote();
   for (const fn of ctx.listeners.selection) fn(ctx);
-  setIfOffered($("classify-norm"), p.norm);
+  setIfOffered($("classify-norm"), p.classify_norm);
+  setIfOffered($("classify-features"), p.classify_features);
   setIfOffered($("classify-merge"), p.merge);
+  if (typeof p.in_sample === "boolean") $("classify-in-sample").checked = p.in_sample;
   setIfOffered($("speed"), p.speed);
   $("speed").dispatchEvent(new Event("change"));
-  if (libraryLabels) ctx.setLibrary(libraryLabels, { c: p.c, m: p.m, m_proj: p.m_proj, method: p.method });
+  if (library) ctx.setLibrary(library, "");
   setIfOffered($("replay-grasp"), p.replay_grasp);
   if (p.mode) ctx.player.setMode(["model", "recording", "replay"].includes(p.mode) ? p.mode : "model");
   ctx.invalidateOriginals();
@@ -622,7 +784,10 @@ function initControls() {
       ctx.requestFit(id, t0);
     });
   }
-  $("method").addEventListener("change", (ev) => ctx.requestFit("method", eventTime(ev)));
+  $("method").addEventListener("change", (ev) => {
+    showMethodOptions();
+    ctx.requestFit("method", eventTime(ev));
+  });
   $("grasp").addEventListener("change", (ev) => {
     $("recording").value = "";
     selectionNote();
@@ -637,29 +802,124 @@ function initControls() {
     if (ctx.player.state.mode === "recording") loadRecordingSource();
   });
   $("fit-all").addEventListener("click", fitAll);
+  $("add-to-library").addEventListener("click", addToLibrary);
 }
 
-/** The sliders' usual ranges (for a usable drag); a restored value may widen them. */
-const SLIDER_RANGE = { c: [2, 20], m: [1.1, 4], m_proj: [1.1, 4] };
+/** 1, 2 or 5 times a power of ten, the smallest at least `x`. */
+function niceStep(x) {
+  const e = 10 ** Math.floor(Math.log10(x));
+  for (const k of [1, 2, 5, 10]) if (k * e >= x * (1 - 1e-9)) return Number((k * e).toPrecision(1));
+  return x;
+}
 
+/** A number control's step: 1 for an integer, else a round step of the range (none over a
+ * range of many decades, e.g. rho in (0, 1e6]: every value allowed). */
+function stepOf(def, points) {
+  if (def.type === "int") return 1;
+  const span = def.max - def.min;
+  return span > 1000 ? "any" : niceStep(span / points);
+}
+
+const METHOD_NAMES = { fce: "fce (fuzzy c-elliptotypes)", gk: "gk (Gustafson-Kessel)", fcm: "fcm (fuzzy c-means)" };
+const GROUP_NOTES = {
+  model: "the TS model of each finger",
+  library: "how demonstrations make one grasp model",
+  recognition: "how Classify compares (never changes a fitted model)",
+};
+
+/** A slider from its /api/config entry: the server's range (an open bound one step in). */
+function setupSlider(def) {
+  const el = $(def.name);
+  const step = stepOf(def, 180);
+  const d = decimalsOf(step);
+  const min = def.min_open ? Number((def.min + step).toFixed(d)) : def.min;
+  el.min = String(min);
+  el.max = String(def.max);
+  el.step = String(step);
+  el.dataset.decimals = String(d);
+  const tip = `${def.help}; the server accepts ${rangeText(def)}, default ${fmtValue(def.default)}`;
+  el.title = tip;
+  el.parentElement.querySelector("label").title = tip;
+  setNumber(def, el, def.default);
+}
+
+/** A control of the Advanced section from its /api/config entry (a select or a number box). */
+function makeControl(def) {
+  const wrap = document.createElement("label");
+  wrap.className = "field adv-field";
+  wrap.title = `${def.help}${def.options ? "" : `; the server accepts ${rangeText(def)}`}`
+    + `; default ${fmtValue(def.default)}`;
+  if (def.only_for) wrap.dataset.onlyFor = def.only_for;
+  const name = document.createElement("span");
+  name.className = "adv-name";
+  name.textContent = def.name + (def.only_for ? ` (${def.only_for})` : "");
+  let el;
+  if (def.options) {
+    el = document.createElement("select");
+    fillSelect(el, def.options.map((o) => [o, o]), false);
+    el.value = String(def.default);
+  } else {
+    el = document.createElement("input");
+    el.type = "number";
+    el.min = String(def.min);
+    el.max = String(def.max);
+    el.step = String(stepOf(def, 100));
+    el.value = String(def.default);
+  }
+  el.id = `param-${def.name}`;
+  el.dataset.param = def.name;
+  el.dataset.group = def.group;
+  wrap.append(name, el);
+  return { wrap, el };
+}
+
+/** Show only the advanced parameters of the selected clustering method (`only_for`). */
+function showMethodOptions() {
+  const method = $("method").value;
+  for (const w of document.querySelectorAll("#advanced-controls [data-only-for]")) {
+    w.hidden = w.dataset.onlyFor !== method;
+  }
+}
+
+/** The parameter controls from /api/config: ranges, steps, defaults, the Advanced section. */
 function applyConfig(cfg) {
-  const d = cfg.defaults || {};
-  for (const [id, [lo, hi]] of Object.entries(SLIDER_RANGE)) {
-    const lim = limitsOf(id) || [lo, hi];
-    const a = Math.max(lo, lim[0]);
-    const b = Math.min(hi, lim[1]);
-    const [min, max] = a < b ? [a, b] : lim; // the usual range within the server's limits
-    $(id).min = String(min);
-    $(id).max = String(max);
+  const box = $("advanced-controls");
+  box.replaceChildren();
+  paramControls = [];
+  const groups = new Map();
+  for (const def of cfg.parameters) {
+    let el;
+    if (SLIDERS.includes(def.name)) {
+      setupSlider(def);
+      el = $(def.name);
+    } else if (def.name === "method") {
+      el = $("method");
+      fillSelect(el, def.options.map((m) => [m, METHOD_NAMES[m] || m]), false);
+      el.value = String(def.default);
+      el.title = def.help;
+    } else {
+      const made = makeControl(def);
+      el = made.el;
+      if (!groups.has(def.group)) {
+        const head = document.createElement("div");
+        head.className = "adv-group";
+        head.innerHTML = `<b>${esc(def.group)}</b> <span class="muted">${esc(GROUP_NOTES[def.group] || "")}</span>`;
+        const body = document.createElement("div");
+        body.className = "adv-grid";
+        box.append(head, body);
+        groups.set(def.group, body);
+      }
+      groups.get(def.group).append(made.wrap);
+      el.addEventListener("change", (ev) => {
+        el.classList.toggle("invalid", !el.checkValidity());
+        if (def.group === "recognition") ctx.setLibrary(); // no refit: a fitted model ignores it
+        else ctx.requestFit(`param:${def.name}`, eventTime(ev));
+      });
+    }
+    paramControls.push({ def, el });
   }
-  const notes = [setSlider("c", d.c ?? 10), setSlider("m", d.m ?? 2), setSlider("m_proj", d.m_proj ?? 2)];
-  if (notes.some(Boolean)) console.warn(`/api/config defaults: ${notes.filter(Boolean).join("; ")}`);
-  if (cfg.methods && cfg.methods.length) {
-    const names = { fce: "fce (fuzzy c-elliptotypes)", gk: "gk (Gustafson-Kessel)", fcm: "fcm (fuzzy c-means)" };
-    fillSelect($("method"), cfg.methods.map((m) => [m, names[m] || m]), false);
-  }
-  setIfOffered($("method"), d.method || "fce");
-  if (d.n_steps) ctx.nSteps = d.n_steps;
+  ctx.nSteps = cfg.defaults.n_steps;
+  showMethodOptions();
   showSliderValues();
 }
 
@@ -706,13 +966,7 @@ async function main() {
   initReplay(ctx);
   initUpload(ctx);
   initSessions(ctx);
-  if (models && models.grasps) {
-    const mp = models.params && models.params.model ? models.params.model : {};
-    ctx.setLibrary(models.grasps.map((g) => g.label), mp.n_clusters
-      ? { c: mp.n_clusters, m: mp.m, m_proj: mp.m_proj, method: mp.method } : null);
-  } else {
-    ctx.setLibrary([], null);
-  }
+  ctx.setLibrary(models && models.library ? models.library : { grasps: [], spec: null, demonstrations: {} });
   initViewer();
   if (!ctx.labels.length) {
     setStatus("The dataset has no recordings: upload some in the Upload tab", "info");

@@ -6,6 +6,18 @@ import { makeSource } from "./player.js";
 
 const $ = (id) => document.getElementById(id);
 
+function fmtPercent(p) {
+  if (p === null || p === undefined || !Number.isFinite(Number(p))) return "—";
+  const v = 100 * Number(p);
+  return v >= 9.95 ? `${v.toFixed(0)}%` : v >= 0.095 ? `${v.toFixed(1)}%` : "<0.1%";
+}
+
+const IN_SAMPLE_HELP = "Off (the honest test, default): a library model that was fitted on this "
+  + "recording is first refitted without it, so the recording is new to every model it is "
+  + "compared with - as a recording from a new session would be. "
+  + "On (in-sample): compare with the library's models as they are, including the one that "
+  + "learned from this very recording; its own grasp then looks closer than it really is.";
+
 function fmtNorm(v) {
   const a = Math.abs(v);
   return a >= 100 ? v.toFixed(1) : a >= 1 ? v.toFixed(3) : v.toPrecision(3);
@@ -28,7 +40,22 @@ export function initClassify(ctx) {
   const which = $("classify-which");
   const note = $("classify-note");
   const list = $("classify-results");
-  fillSelect(norm, (cfg.norms || ["l1", "fro"]).map((n) => [n, n === "l1" ? "l1 (paper)" : n]));
+  const features = $("classify-features");
+  const inSample = $("classify-in-sample");
+  const answer = $("classify-answer");
+  const helpOf = (name) => (cfg.parameters.find((p) => p.name === name) || {}).help || "";
+  // "" = the library's own (its spec's norm / features, set under Advanced when fitting)
+  const libraryOption = (name) => ["", `library's${ctx.library.spec ? ` (${ctx.library.spec[name]})` : ""}`];
+  const fillRecognition = () => {
+    fillSelect(norm, [libraryOption("norm"), ...cfg.choices.norm.map((n) => [n, n])]);
+    fillSelect(features, [libraryOption("features"), ...cfg.choices.features.map((n) => [n, n])]);
+  };
+  fillRecognition();
+  norm.title = helpOf("norm");
+  features.title = helpOf("features");
+  inSample.checked = false;
+  $("classify-in-sample-label").title = IN_SAMPLE_HELP;
+  inSample.title = IN_SAMPLE_HELP;
   const presets = cfg.merge_presets || { none: "" };
   fillSelect(merge, Object.entries(presets).map(([name, value]) => [value, name]));
   fillSelect($("classify-format"), formatOptions(cfg));
@@ -46,8 +73,7 @@ export function initClassify(ctx) {
 
   function render(k) {
     const res = results[k];
-    if (!res) { list.replaceChildren(); return; }
-    const max = Math.max(...res.ranking.map((r) => r.norm), 1e-12);
+    if (!res) { list.replaceChildren(); answer.hidden = true; return; }
     const truth = res.label || "";
     const isTrue = (g) => truth && (g === truth || g.split("+").includes(truth));
     list.replaceChildren(...res.ranking.map((r, i) => {
@@ -55,29 +81,41 @@ export function initClassify(ctx) {
       li.className = "rank-row" + (i === 0 ? " best" : "") + (isTrue(r.grasp) ? " true" : "");
       li.dataset.grasp = r.grasp;
       li.dataset.norm = String(r.norm);
+      li.dataset.confidence = String(r.confidence);
+      const conf = Number.isFinite(Number(r.confidence)) && r.confidence !== null ? Number(r.confidence) : 0;
       li.innerHTML = `<span class="rank">${i + 1}</span><span class="name">${esc(r.grasp)}`
         + `${isTrue(r.grasp) ? ' <span class="badge">true</span>' : ""}</span>`
-        + `<span class="bar"><span style="width:${((100 * r.norm) / max).toFixed(1)}%"></span></span>`
+        + `<span class="bar"><span style="width:${(100 * conf).toFixed(1)}%"></span></span>`
+        + `<span class="conf mono">${fmtPercent(r.confidence)}</span>`
         + `<span class="val mono">${fmtNorm(r.norm)}</span>`;
-      li.title = `${r.grasp}: ${res.norm} norm ${r.norm}`;
+      li.title = `${r.grasp}: confidence ${fmtPercent(r.confidence)} (the recording's membership `
+        + `in this class: 1/norm² over the sum for every class); ${res.norm} norm between centre matrices ${r.norm}`;
       return li;
     }));
+    const left = res.left_out || [];
+    answer.hidden = false;
+    answer.className = `answer ${res.held_out ? "held-out" : "in-sample"}`;
+    answer.dataset.heldOut = String(Boolean(res.held_out));
+    answer.textContent = res.answer + (left.length ? `; no model left for ${left.join(", ")} `
+      + `(this recording was ${left.length === 1 ? "its" : "their"} only demonstration)` : "");
+    answer.title = IN_SAMPLE_HELP;
     const rank = res.ranking.findIndex((r) => isTrue(r.grasp));
     const verdict = !truth ? "true label unknown"
       : rank === 0 ? `correct (true: ${truth})` : `true label ${truth} ranked ${rank + 1}`;
     note.innerHTML = `<b>${esc(res.recording)}</b> → best <b>${esc(res.best)}</b> · ${esc(verdict)}`
-      + ` · ${esc(res.norm)} norm between centre matrices, smallest first`
+      + ` · confidence and ${esc(res.norm)} norm between centre matrices (${esc(res.features)}), smallest first`
       + (ctx.library.labels.length === 1 ? ' · <span class="warn-text">the library holds one grasp only</span>' : "");
     studio().classify = { best: res.best, ranking: res.ranking, label: truth, recording: res.recording,
-      norm: res.norm, results };
+      norm: res.norm, features: res.features, held_out: res.held_out, answer: res.answer,
+      seen_in_training: res.seen_in_training, left_out: res.left_out, in_sample: inSample.checked, results };
   }
   const studio = () => ctx.studio;
   which.addEventListener("change", () => render(Number(which.value)));
 
   $("classify-run").addEventListener("click", () => withBusy($("classify-run"), "classify", async () => {
     if (!ctx.library.labels.length) {
-      note.innerHTML = '<span class="warn-text">The grasp library is empty.</span> Fit a grasp or press <b>Fit all grasps</b> first.';
-      setStatus("Cannot classify: the grasp library is empty — fit a grasp or press “Fit all grasps” first", "error");
+      note.innerHTML = '<span class="warn-text">The grasp library is empty.</span> Press <b>Add to library</b> or <b>Fit all grasps</b> first.';
+      setStatus("Cannot classify: the grasp library is empty — press “Add to library” or “Fit all grasps” first", "error");
       return;
     }
     const form = new FormData();
@@ -101,8 +139,10 @@ export function initClassify(ctx) {
       form.append("recording_id", id);
       what = id;
     }
-    form.append("norm", norm.value);
+    if (norm.value) form.append("norm", norm.value);
+    if (features.value) form.append("features", features.value);
     form.append("merge", merge.value);
+    form.append("in_sample", inSample.checked ? "true" : "false");
     setStatus(`Classifying ${what}…`, "busy");
     list.classList.add("stale");
     try {
@@ -130,8 +170,11 @@ export function initClassify(ctx) {
   ctx.listeners.recordings.push(showRec);
   ctx.listeners.selection.push(showRec);
   showRec();
+  let shownSpec = "";
   ctx.listeners.library.push((lib) => {
-    $("classify-run").title = lib.labels.length ? `rank ${lib.labels.length} grasp models` : "the library is empty";
+    $("classify-run").title = lib.labels.length ? `rank the library's ${lib.labels.length} grasp models` : "the library is empty";
+    const key = JSON.stringify(lib.spec && [lib.spec.norm, lib.spec.features]);
+    if (key !== shownSpec) { shownSpec = key; fillRecognition(); }
   });
   return { render };
 }
@@ -146,7 +189,8 @@ export function initReplay(ctx) {
     fillSelect(gsel, lib.labels.map((l) => [l, l]), false);
     if (lib.labels.includes(keep)) gsel.value = keep;
     gsel.disabled = lib.labels.length === 0;
-    $("replay-run").title = lib.labels.length ? "" : "fit a grasp first";
+    $("replay-run").title = lib.labels.length ? "plays the library's model of the grasp"
+      : "the library is empty: Add to library or Fit all grasps first";
   };
   ctx.listeners.library.push(syncGrasps);
   syncGrasps(ctx.library);
@@ -155,7 +199,7 @@ export function initReplay(ctx) {
   $("replay-run").addEventListener("click", () => withBusy($("replay-run"), "replay", async () => {
     const grasp = gsel.value;
     if (!grasp) {
-      setStatus("Cannot replay: the grasp library is empty — fit a grasp first", "error");
+      setStatus("Cannot replay: the grasp library is empty — press “Add to library” or “Fit all grasps” first", "error");
       return;
     }
     const reverse = $("replay-direction").value === "open";
@@ -351,7 +395,8 @@ export function initSessions(ctx) {
     setStatus(`Loading session ${nm}…`, "busy");
     const res = await api(`/api/sessions/${encodeURIComponent(nm)}/load`, { method: "POST" });
     const labels = res.grasps;
-    const notes = ctx.restore(res.parameters, labels);
+    const models = await api("/api/models"); // the loaded library's parameters
+    const notes = ctx.restore(res.parameters, models.library);
     const missing = res.missing_recordings || [];
     setStatus(`Loaded session ${nm}: ${labels.length} grasp${labels.length === 1 ? "" : "s"}`
       + (missing.length ? ` (${missing.length} recordings missing from the dataset)` : "")

@@ -167,3 +167,15 @@ def viewer_state(url: str, session: str) -> dict:
     req = urllib.request.Request(url + "/api/viewer/state", headers={"studio-session": session})
     with urllib.request.urlopen(req, timeout=5) as resp:
         return json.loads(resp.read())
+
+
+def page_api(pg, path: str, method: str = "GET", body: dict | None = None):
+    """Call the API from the page with its tab's session (what the page itself would see)."""
+    return pg.evaluate(
+        """([path, method, body]) => fetch(path, {
+            method,
+            headers: {'studio-session': window.studio.session, 'content-type': 'application/json'},
+            body: body === null ? undefined : JSON.stringify(body),
+        }).then(async r => ({status: r.status, json: await r.json()}))""",
+        [path, method, body],
+    )

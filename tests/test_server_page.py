@@ -1,9 +1,11 @@
 """Server side of the web page: static files, BokehJS, /api/config, the fit additions the
-page uses (joints on the grid, include_originals, /api/fit/all) and saved studio sessions."""
+page uses (joints on the grid, include_originals, add_to_library, /api/fit/all) and saved
+studio sessions."""
 
 from __future__ import annotations
 
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -14,6 +16,7 @@ from fastapi.testclient import TestClient
 from studio.hand.kinematics import HandKinematics
 from studio.primitives import GraspLibrary
 from studio.server import create_app
+from studio.spec import PARAMS
 
 REPO = Path(__file__).resolve().parents[1]
 DEMO = REPO / "sessions" / "demo"
@@ -59,6 +62,38 @@ def test_config_offers_the_controls(client):
     assert "cyberglove18" in cfg["sensor_maps"] and cfg["norms"] == ["l1", "fro"]
     assert cfg["merge_presets"]["none"] == ""
     assert cfg["viewer"] == {"enabled": False}
+    # what the page builds its controls from: one entry per parameter, in table order
+    entries = cfg["parameters"]
+    assert [e["name"] for e in entries] == [p.field for p in PARAMS]
+    assert cfg["defaults"] == {p.field: p.default for p in PARAMS}
+    for e, p in zip(entries, PARAMS, strict=True):
+        assert e["default"] == p.default and e["help"] == p.help and e["group"] == p.group
+        assert e.get("only_for") == p.only_for
+        if p.options:
+            assert e["options"] == list(p.options) == cfg["choices"][e["name"]]
+        else:
+            assert [e["min"], e["max"]] == cfg["limits"][e["name"]] == [p.low, p.high]
+            assert e["min_open"] == p.low_open
+
+
+PAGE = REPO / "frontend_static"
+
+
+def test_the_page_hard_codes_no_parameter_default_or_limit():
+    """Ranges, steps and defaults come from /api/config (no ``?? 10`` fallbacks)."""
+    html = (PAGE / "index.html").read_text()
+    for name in ("c", "m", "m_proj"):
+        tag = re.search(rf'<input id="{name}"[^>]*>', html)
+        assert tag and 'type="range"' in tag.group(0), name
+        assert not re.search(r"\b(min|max|value|step)=", tag.group(0)), tag.group(0)
+    method = re.search(r'<select id="method"[^>]*>(.*?)</select>', html, re.S)
+    assert method and "<option" not in method.group(1)
+    for module in PAGE.glob("*.js"):
+        text = module.read_text()
+        fallbacks = re.findall(r"\?\?\s*-?\d", text) + re.findall(r"SLIDER_RANGE", text)
+        assert not fallbacks, (module.name, fallbacks)
+        # the exploring fit never asks for the library (only Add to library does)
+        assert text.count("add_to_library: true") <= 1, module.name
 
 
 def test_fit_sends_joints_and_can_skip_originals(client):
@@ -91,10 +126,20 @@ def test_a_recording_can_be_fetched_without_its_fingertips(client):
 
 def test_a_slider_refit_can_leave_the_joint_model_for_later(client):
     full = client.post("/api/fit", json={"label": "big_ball", "c": 5, "grid": 40}).json()
+    assert full["in_library"] is False and full["library"]["grasps"] == []
+    # a look is not in the library: its joints come from a refit with include_joints
+    assert client.get("/api/models/big_ball/joints").status_code == 404
     slim = client.post(
         "/api/fit",
-        json={"label": "big_ball", "c": 5, "grid": 40, "include_joints": False},
+        json={
+            "label": "big_ball",
+            "c": 5,
+            "grid": 40,
+            "include_joints": False,
+            "add_to_library": True,
+        },
     ).json()
+    assert slim["in_library"] is True and slim["library"]["grasps"] == ["big_ball"]
     assert slim["plot"]["joints"] is None and "joint_rms_deg" not in slim["summary"]
     assert slim["plot"]["model"] == full["plot"]["model"]
     later = client.get("/api/models/big_ball/joints", params={"grid": 40})
@@ -112,11 +157,14 @@ def test_fit_all_fills_the_library(client):
     r = client.post("/api/fit/all", json={"c": 5, "m": 2.2}, headers={"studio-session": "a"})
     assert r.status_code == 200, r.text
     body = r.json()
-    assert body["fitted"] == 3 and body["library"] == sorted(GRASPS)
+    assert body["fitted"] == 3 and body["library"]["grasps"] == sorted(GRASPS)
+    assert body["library"]["demonstrations"] == {g: 3 for g in GRASPS}
     models = client.get("/api/models", headers={"studio-session": "a"}).json()
-    assert models["params"]["model"]["n_clusters"] == 5
-    assert client.get("/api/models", headers={"studio-session": "b"}).json()["grasps"] == []
-    bad = client.post("/api/fit/all", json={"c": 40, "n_steps": 20})
+    assert models["library"] == body["library"]
+    assert models["library"]["spec"]["c"] == 5 and models["library"]["spec"]["m"] == 2.2
+    other = client.get("/api/models", headers={"studio-session": "b"}).json()
+    assert other["grasps"] == [] and other["library"]["grasps"] == []
+    bad = client.post("/api/fit/all", json={"c": 25, "n_steps": 20})
     assert bad.status_code == 422 and "n_steps" in bad.json()["error"]
     assert client.post("/api/fit/all", json={"label": "x"}).status_code == 422
 
@@ -148,7 +196,7 @@ def test_save_list_and_load_a_session(client, folders):
     assert loaded.json()["missing_recordings"] == []
     models = client.get("/api/models", headers=h_b).json()
     assert [g["label"] for g in models["grasps"]] == sorted(GRASPS)
-    assert models["params"]["model"]["n_clusters"] == 6
+    assert models["library"]["spec"]["c"] == 6
 
 
 @pytest.mark.parametrize("name", ["../evil", "", "a/b", ".hidden", "x" * 65])
@@ -167,7 +215,7 @@ def test_bad_session_names_in_paths_are_refused(client, name):
 
 def test_a_renamed_or_corrupt_session_file(client, folders):
     _, saved_dir = folders
-    client.post("/api/fit", json={"label": "cylinder", "c": 4})
+    client.post("/api/fit", json={"label": "cylinder", "c": 4, "add_to_library": True})
     client.post("/api/sessions", json={"name": "first"})
     (saved_dir / "first.studio.json").rename(saved_dir / "second.studio.json")
     listed = [s["name"] for s in client.get("/api/sessions").json()["sessions"]]
