@@ -39,21 +39,33 @@ class NotFittedError(StudioError, RuntimeError):
     """A model was used before ``fit`` was called."""
 
 
+SHOWN_CHOICES = 10
+"""How many valid names an error lists at most."""
+_HOW_TO_LIST = {
+    "recording": "; GET /api/recordings or 'studio info' lists them",
+    "session": "; GET /api/sessions lists them",
+}
+
+
 class NotFoundError(StudioError, LookupError):
     """An unknown recording id, grasp label or session name; ``valid`` lists the known ones.
 
     Args:
         kind: what was looked up (``"recording"``, ``"grasp"``).
         key: the id or label asked for.
-        valid: the ids or labels that exist.
+        valid: the ids or labels that exist (the first few are kept in ``valid`` and
+            shown, with how to list them all).
     """
 
     def __init__(self, kind: str, key: str, valid: Iterable[str]) -> None:
         self.kind = kind
         self.key = key
-        self.valid = sorted(valid)
-        shown = choices(self.valid[:50]) + (" ..." if len(self.valid) > 50 else "")
-        super().__init__(f"unknown {kind} {key!r}; valid: {shown or 'none'}")
+        known = sorted(valid)
+        self.valid = known[:SHOWN_CHOICES]
+        shown = choices(self.valid) or "none"
+        if len(known) > SHOWN_CHOICES:
+            shown += f" ... ({len(known)} in all{_HOW_TO_LIST.get(kind, '')})"
+        super().__init__(f"unknown {kind} {str(key)[:80]!r}; valid: {shown}")
 
 
 def choices(values: Iterable[object]) -> str:

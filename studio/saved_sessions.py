@@ -28,13 +28,13 @@ from typing import Any
 from studio.atomic import atomic_write_text
 from studio.errors import FormatError, ParameterError, StudioError
 from studio.primitives import GraspLibrary
-from studio.primitives.library import check_usable
+from studio.primitives.library import check_usable, parse_json
 
 SESSION_FORMAT = "grasp-studio.session"
 SESSION_VERSION = 1
 SUFFIX = ".studio.json"
 MAX_PARAMETERS_BYTES = 64 * 1024
-_NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+_NAME_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 _SAVING = threading.Lock()
 """Serialises saves: a name's existence check and its write happen as one step."""
 
@@ -49,7 +49,7 @@ class DatasetMismatchError(StudioError):
 
 def check_name(name: str) -> str:
     """A session name: 1-64 letters, digits, ``_ . -``, starting with a letter or digit."""
-    if not isinstance(name, str) or not _NAME_RE.match(name) or name.endswith(".."):
+    if not isinstance(name, str) or not _NAME_RE.fullmatch(name) or name.endswith(".."):
         raise ParameterError(
             f"session name must be 1-64 letters, digits, '_', '.' or '-', starting with a "
             f"letter or digit; got {str(name)[:80]!r}"
@@ -156,7 +156,12 @@ def save_session(
         parameters=parameters,
         library=library,
     )
-    text = json.dumps(saved.to_dict(base=Path(folder)))
+    try:
+        text = json.dumps(saved.to_dict(base=Path(folder)), allow_nan=False)
+    except ValueError:
+        raise ParameterError(
+            "the session holds NaN or infinite values; nothing was saved"
+        ) from None
     with _SAVING:
         if path.exists() and not overwrite:
             raise SessionExistsError(
@@ -176,13 +181,14 @@ def read_session(path: Path) -> SavedSession:
     """Read a session file (FormatError naming the file when it is not one)."""
     path = Path(path)
     try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
+        text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise FormatError(f"{path}: no such session file") from None
     except OSError as exc:
         raise FormatError(f"{path.name}: cannot be read ({exc.strerror or exc})") from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise FormatError(f"{path.name}: not valid JSON ({exc})") from None
+    except UnicodeDecodeError as exc:
+        raise FormatError(f"{path.name}: not UTF-8 text ({exc})") from None
+    doc = parse_json(text, path.name)
     saved = SavedSession.from_dict(doc, path.name, base=path.parent)
     check_usable(saved.library, f"{path.name} (library)")
     stem = path.name[: -len(SUFFIX)] if path.name.endswith(SUFFIX) else path.stem

@@ -13,12 +13,12 @@ from studio.errors import ParameterError
 
 DEFAULT_SESSION = "shared"
 """The session of requests and viewer clients that name none (the shared library)."""
-SESSION_RE = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
+SESSION_RE = re.compile(r"[A-Za-z0-9_-]{1,64}")
 
 
 def valid_session(session: object) -> bool:
     """True for a well-formed session id (1-64 letters, digits, ``_`` or ``-``)."""
-    return isinstance(session, str) and SESSION_RE.match(session) is not None
+    return isinstance(session, str) and SESSION_RE.fullmatch(session) is not None
 
 
 def check_session(session: object, what: str = "session") -> str:

@@ -191,3 +191,35 @@ def test_no_request_makes_the_server_read_a_path(data, tmp_path):
             msg = r.json()["error"]
             assert "unknown sensor map" in msg and "cyberglove18" in msg
             assert "private_key" not in msg and "not valid JSON" not in msg
+
+
+def test_hostile_libraries_and_names_are_refused(tmp_path):
+    from studio.errors import FormatError, ParameterError
+    from studio.primitives.library import GraspLibrary, parse_json
+    from studio.saved_sessions import check_name
+    from studio.session_ids import valid_session
+    from studio.spec import ModelSpec
+    from studio.workspace import Workspace
+
+    with pytest.raises(FormatError, match="nested too deeply"):
+        parse_json("[" * 100_000 + "]" * 100_000, "deep.json")
+    with pytest.raises(FormatError, match="NaN is not a number"):
+        parse_json('{"duration": NaN}', "nan.json")
+    recs = [r for k, r in sorted(__import__("studio").load_dataset(DEMO).recordings.items())
+            if k.startswith("cylinder__op1")]  # fmt: skip
+    doc = Workspace.of_recordings(recs).fit_all(ModelSpec(n_clusters=4)).to_dict()
+    evil = json.loads(json.dumps(doc))
+    evil["grasps"]["cylinder"]["fingertip_model"]["params"]["n_clusters"] = 10**9
+    with pytest.raises(FormatError, match="fitted with"):
+        GraspLibrary.from_dict(evil)
+    bad_spec = {**doc, "spec": {**doc["spec"], "method": "evil"}}
+    with pytest.raises(FormatError, match="valid choices: 'fce', 'gk', 'fcm'"):
+        GraspLibrary.from_dict(bad_spec)
+    broken = json.loads(json.dumps(doc))
+    broken["grasps"]["cylinder"]["duration"] = -1.0
+    with pytest.raises(FormatError, match="duration"):
+        GraspLibrary.from_dict(broken)
+    for name in ("abc\n", "a/b", "..", "x" * 65):
+        with pytest.raises(ParameterError):
+            check_name(name)
+    assert not valid_session("abc\n") and valid_session("abc")

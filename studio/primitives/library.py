@@ -46,6 +46,8 @@ from studio.primitives.primitive import GraspPrimitive
 from studio.recordings.recording import Recording
 from studio.spec import ModelSpec
 
+MAX_GRASPS = 1000
+"""Most grasps a library file may hold."""
 LIBRARY_FORMAT = "grasp-studio.library"
 LIBRARY_VERSION = 2
 READABLE_VERSIONS = (1, 2)
@@ -198,14 +200,18 @@ class GraspLibrary:
             grasps = doc["grasps"]
             if not isinstance(grasps, dict):
                 raise FormatError(f'{source}: "grasps" must be an object')
+            if len(grasps) > MAX_GRASPS:
+                raise FormatError(f"{source}: {len(grasps)} grasps; at most {MAX_GRASPS}")
             prims = {label: GraspPrimitive.from_dict(g, spec) for label, g in grasps.items()}
+            for label, prim in prims.items():
+                check_fitted_as(prim, spec, f"{source}: grasp {label!r}")
         except StudioError as exc:
             if isinstance(exc, FormatError):
                 raise
             raise FormatError(f"{source}: {exc}") from None
-        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
             raise FormatError(
-                f"{source}: malformed grasp library ({type(exc).__name__}: {exc})"
+                f"{source}: malformed grasp library ({type(exc).__name__}: {str(exc)[:200]})"
             ) from None
         return cls(spec, prims)
 
@@ -217,12 +223,46 @@ class GraspLibrary:
     def load(cls, path: str | Path) -> GraspLibrary:
         path = Path(path)
         try:
-            doc = json.loads(path.read_text())
+            text = path.read_text()
         except FileNotFoundError:
             raise FormatError(f"{path}: no such library file") from None
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise FormatError(f"{path}: not valid JSON ({exc})") from None
-        return cls.from_dict(doc, source=str(path))
+        except (OSError, UnicodeDecodeError) as exc:
+            raise FormatError(f"{path}: cannot be read ({exc})") from None
+        return cls.from_dict(parse_json(text, str(path)), source=str(path))
+
+
+def parse_json(text: str, source: str) -> Any:
+    """JSON that may come from anyone: NaN and infinities refused, nesting bounded."""
+
+    def refuse(constant: str) -> Any:
+        raise FormatError(f"{source}: {constant} is not a number a library may hold")
+
+    try:
+        return json.loads(text, parse_constant=refuse)
+    except json.JSONDecodeError as exc:
+        raise FormatError(f"{source}: not valid JSON ({exc})") from None
+    except RecursionError:
+        raise FormatError(f"{source}: JSON nested too deeply") from None
+
+
+def check_fitted_as(prim: GraspPrimitive, spec: ModelSpec, where: str) -> None:
+    """FormatError unless the primitive's stored models were fitted with the spec's model
+    parameters and hold finite values (a library file can say anything)."""
+    expected = spec.model_params()
+    for name, model in (("fingertip_model", prim.fingertip_model_), ("joint_model", None)):
+        if model is None:
+            model = prim.__dict__.get("_joint_model")
+            if model is None:
+                continue
+        params = model.get_params()
+        wrong = {k: params.get(k) for k, v in expected.items() if params.get(k) != v}
+        if wrong:
+            raise FormatError(
+                f"{where}: its {name} was fitted with {wrong}, not the library's "
+                f"{ {k: expected[k] for k in wrong} }"
+            )
+    if not (np.isfinite(prim.duration_) and prim.duration_ > 0):
+        raise FormatError(f"{where}: duration must be a positive number of seconds")
 
 
 def check_usable(lib: GraspLibrary, source: str) -> None:

@@ -8,7 +8,6 @@ value (the library's own rule restarts it when the parameters change).
 
 from __future__ import annotations
 
-import json
 import time
 from typing import Annotated, Any
 
@@ -19,7 +18,7 @@ from fastapi.responses import JSONResponse, Response
 from studio.errors import FormatError
 from studio.hand.joints import FINGERS
 from studio.primitives import GraspLibrary, GraspPrimitive
-from studio.primitives.library import check_usable
+from studio.primitives.library import check_usable, parse_json
 from studio.primitives.normalise import step_times
 from studio.server.deps import Session, State
 from studio.server.errors import NotFoundError, UploadTooLargeError
@@ -165,10 +164,10 @@ def import_models(
     if len(data) > state.max_upload_bytes:
         raise UploadTooLargeError(state.max_upload_bytes, f"uploaded file {name!r}")
     try:
-        doc = json.loads(data.decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise FormatError(f"{name}: not valid JSON ({exc})") from None
-    lib = GraspLibrary.from_dict(doc, source=name)
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise FormatError(f"{name}: not UTF-8 text ({exc})") from None
+    lib = GraspLibrary.from_dict(parse_json(text, name), source=name)
     check_usable(lib, name)
     state.sessions.set(session, lib)
     state.events.publish("library_imported", session=session, grasps=lib.labels)
