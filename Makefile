@@ -27,9 +27,10 @@ models: $(BIN)/.installed  ## regenerate models/hand.urdf and models/hand.xml
 bench: $(BIN)/.installed  ## run every benchmark script
 	for f in benchmarks/bench_*.py; do $(BIN)/python $$f || exit 1; done
 
-lint: $(BIN)/.installed  ## ruff: lint and formatting
-	$(BIN)/ruff check studio tests benchmarks
-	$(BIN)/ruff format --check studio tests benchmarks
+lint: $(BIN)/.installed  ## ruff (lint and formatting), mypy (types; settings in pyproject.toml)
+	$(BIN)/ruff check studio tests benchmarks examples
+	$(BIN)/ruff format --check studio tests benchmarks examples
+	$(BIN)/mypy
 
 check-wheel: $(BIN)/.installed  ## build the wheel, install it in a fresh venv, check `studio serve`
 	$(BIN)/python .ci/check_wheel.py

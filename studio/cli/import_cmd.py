@@ -99,6 +99,7 @@ def run(args: argparse.Namespace) -> int:
     from studio.gloves.library import load_glove_map
     from studio.recordings.dataset import save_recordings
     from studio.recordings.duplicates import (
+        Duplicate,
         describe,
         duplicate_message,
         existing_recordings,
@@ -108,7 +109,10 @@ def run(args: argparse.Namespace) -> int:
 
     sensor_map = load_glove_map(args.sensor_map) if args.sensor_map else None
     options = _options(args)
-    imported, origins, errors, written = [], [], {}, []
+    imported: list = []
+    origins: list[str] = []
+    errors: dict[str, str] = {}
+    written: list = []
     for src in args.sources:
         found: list[str] = []
         try:
@@ -125,7 +129,7 @@ def run(args: argparse.Namespace) -> int:
             continue
         imported.extend(recs)
         origins.extend(found)
-    dups = []
+    dups: list[Duplicate] = []
     if imported and not args.allow_duplicates:
         names = [describe(r, o) for r, o in zip(imported, origins, strict=True)]
         imported, dups = split_new(imported, existing_recordings(args.out), names)

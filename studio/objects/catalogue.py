@@ -334,7 +334,7 @@ def _grasp(label: str, value: Any, objects: Mapping[str, GraspObject], grasps, w
     else:
         obj, object_name = _object(name, where), ""
     if "final_deg" in value or base is None:
-        final = posture_deg(value.get("final_deg"), f"{where}: final_deg")
+        final = posture_deg(value.get("final_deg") or {}, f"{where}: final_deg")
         final_deg = tuple(float(v) for v in final)
         pregrasp_deg = tuple(float(v) for v in pregrasp_posture_deg(final))
     else:

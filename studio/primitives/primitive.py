@@ -75,6 +75,20 @@ class GraspPrimitive:
             1.0 when fitted from arrays without durations).
     """
 
+    # learned state, set by fit_arrays or from_dict (None: not fitted, or left for later)
+    fingertip_model_: TimeClusterModel
+    _joint_model: TimeClusterModel | None
+    _joint_problem: tuple[np.ndarray, np.ndarray] | None
+    _per_demo_problem: tuple[np.ndarray, np.ndarray, np.ndarray] | None
+    _centers: np.ndarray | None
+    _demo_centers: np.ndarray | None
+    _demo_time_centers: np.ndarray | None
+    _demo_joint_centers: np.ndarray | None
+    mean_fingertips_: np.ndarray | None
+    mean_joints_: np.ndarray | None
+    fingertip_spread_: np.ndarray | None
+    joint_spread_: np.ndarray | None
+
     def __init__(self, label: str, spec: ModelSpec | None = None) -> None:
         self.label = label
         self.spec = spec if spec is not None else ModelSpec()
@@ -176,7 +190,7 @@ class GraspPrimitive:
         )
 
     # ------------------------------------------------------------------ lazily fitted parts
-    def _lazy(self, value_key: str, problem_key: str, fit, name: str):
+    def _lazy(self, value_key: str, problem_key: str, fit: Any, name: str) -> Any:
         """The attribute ``value_key``, first fitted from ``problem_key``'s arguments when
         ``fit_arrays`` left it for later (AttributeError when never fitted)."""
         problem = self.__dict__.get(problem_key)
@@ -188,13 +202,13 @@ class GraspPrimitive:
             raise AttributeError(f"grasp primitive {self.label!r} is not fitted ({name})")
         return value
 
+    def _fit_joints(self, t: np.ndarray, mean_q: np.ndarray) -> TimeClusterModel:
+        return TimeClusterModel(**self.model_params).fit(t, mean_q)
+
     @property
     def joint_model_(self) -> TimeClusterModel:
         """TimeClusterModel of each finger's joint angles, t in 1..N -> (5, ., 4) [rad]."""
         return self._lazy("_joint_model", "_joint_problem", self._fit_joints, "joint_model_")
-
-    def _fit_joints(self, t: np.ndarray, mean_q: np.ndarray) -> TimeClusterModel:
-        return TimeClusterModel(**self.model_params).fit(t, mean_q)
 
     @joint_model_.setter
     def joint_model_(self, value: TimeClusterModel) -> None:
@@ -224,7 +238,7 @@ class GraspPrimitive:
         self._demo_centers = np.asarray(value, dtype=float)
 
     @property
-    def demo_time_centers_(self) -> np.ndarray:
+    def demo_time_centers_(self) -> np.ndarray | None:
         """The time centres of each demonstration's own fingertip clusters, (D, 5, c)
         [steps] (pooled: the pooled fit's, (1, 5, c)); None for a primitive loaded from a
         file that did not store them."""

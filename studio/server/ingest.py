@@ -24,7 +24,7 @@ from studio.errors import StudioError, choices
 from studio.gloves.library import load_glove_map, load_shipped_glove_map
 from studio.primitives.normalise import DEFAULT_STEPS, normalised_demo
 from studio.recordings.dataset import unique_file_names
-from studio.recordings.duplicates import split_new
+from studio.recordings.duplicates import Duplicate, split_new
 from studio.recordings.importers import detect_format, import_path
 from studio.recordings.mcap_io import write_recording
 from studio.recordings.recording import Recording
@@ -121,7 +121,7 @@ def import_upload(store: DatasetStore, req: ImportRequest, limit: int) -> Upload
         out = work / "out"
         out.mkdir()
         with store.lock:  # the duplicate check and the add are one step
-            dups = []
+            dups: list[Duplicate] = []
             if not req.allow_duplicates:
                 recs, dups = split_new(recs, store.recordings)
             names = unique_file_names(recs, store.taken_names())

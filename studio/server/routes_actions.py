@@ -65,7 +65,8 @@ def classify(
         raise ParameterError(
             "give exactly one of recording_id (a stored recording) or file (an upload)"
         )
-    if recording_id is not None:
+    if upload is None:
+        assert recording_id is not None
         results = ws.classify([recording_id], in_sample, norm, features, merge)
     else:
         req = ImportRequest(file=upload, format=format, sensor_map=sensor_map)

@@ -13,8 +13,12 @@ from pydantic import BaseModel, ConfigDict, Field, create_model, model_validator
 from studio.errors import ParameterError
 from studio.spec import PARAM_BY_NAME, PARAMS, ModelSpec, Param
 
-Norm = Literal[PARAM_BY_NAME["norm"].options]  # type: ignore[valid-type]
-Features = Literal[PARAM_BY_NAME["features"].options]  # type: ignore[valid-type]
+if TYPE_CHECKING:  # the choices come from studio.spec at run time
+    Norm = str
+    Features = str
+else:
+    Norm = Literal[PARAM_BY_NAME["norm"].options]
+    Features = Literal[PARAM_BY_NAME["features"].options]
 
 
 class _Strict(BaseModel):
@@ -85,8 +89,9 @@ def _spec_field(p: Param) -> tuple[Any, Any]:
     """A pydantic field for one ModelSpec parameter: its type or choices, default, bounds."""
     if p.options:
         return Literal[p.options], Field(p.default, description=p.help)  # type: ignore[valid-type]
-    bounds = {"gt" if p.low_open else "ge": p.low, "le": p.high}
-    return p.kind, Field(p.default, description=p.help, **bounds)
+    if p.low_open:
+        return p.kind, Field(p.default, description=p.help, gt=p.low, le=p.high)
+    return p.kind, Field(p.default, description=p.help, ge=p.low, le=p.high)
 
 
 if TYPE_CHECKING:
