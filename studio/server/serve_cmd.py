@@ -122,6 +122,11 @@ def run(args: argparse.Namespace) -> int:
         )
     if not args.max_upload_mb > 0:
         raise ParameterError(f"--max-upload-mb must be > 0, got {args.max_upload_mb}")
+    if args.session is None and not Path(args.data).is_dir():
+        raise ParameterError(
+            f"{args.data}: no such dataset folder here; generate the demo data with "
+            f"'studio demo --out {args.data}' (a few seconds), or pass --data DATASET"
+        )
     library = GraspLibrary.load(args.models) if args.models else None
     sessions_dir = args.sessions_dir
     if args.session is not None:
