@@ -92,7 +92,7 @@ def test_replay_cli_writes_mcap(library, tmp_path, capsys):
     assert rec.label == "cylinder" and rec.extra["replay"]["touched"] == doc["touched"]
     assert len(doc["touched"]) >= 3
     assert main([*replay, "hammer", "--out", str(tmp_path / "x.mcap")]) == 2
-    assert "no grasp 'hammer'" in capsys.readouterr().err
+    assert "unknown grasp 'hammer'" in capsys.readouterr().err
     teapot = [*replay, "cylinder", "--object", "teapot", "--out", str(tmp_path / "y.mcap")]
     assert main(teapot) == 2
     assert "unknown object 'teapot'" in capsys.readouterr().err

@@ -54,12 +54,11 @@ def run(args: argparse.Namespace) -> int:
     from studio.primitives import GraspLibrary
     from studio.recordings.mcap_io import write_recording
     from studio.recordings.recording import Recording
-    from studio.sim.grasp_replay import replay_primitive
+    from studio.workspace import Workspace
 
-    lib = GraspLibrary.load(args.models)
-    prim = lib[args.grasp]
-    result = replay_primitive(
-        prim, args.speed, args.reverse, args.object_label, simulate=not args.no_sim
+    ws = Workspace.of_recordings({}, GraspLibrary.load(args.models))
+    result = ws.replay(
+        args.grasp, args.speed, args.reverse, args.object_label, simulate=not args.no_sim
     )
     summary = {
         "grasp": args.grasp,
