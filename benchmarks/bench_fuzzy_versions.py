@@ -11,9 +11,10 @@ machine slows both alike:
 - the default model fitted to the 15-grasp library grasp by grasp (B = 5 per call) and in
   one batched call (B = 75).
 
-Printed per case: the median wall time of each checkout and, as current/base, the median
-of the ratios of the paired runs. The data are the synthetic grasps of ``bench_fuzzy.py``
-(same seeds). Both checkouts must give the same models; the benchmark checks it first.
+Printed per case: the median wall time of each checkout, as current/base the median of
+the ratios of the paired runs, and the fastest run of each (least disturbed by other load).
+The data are the synthetic grasps of ``bench_fuzzy.py`` (same seeds). Both checkouts must
+give the same models; the benchmark checks it first.
 """
 
 from __future__ import annotations
@@ -97,12 +98,15 @@ def main() -> None:
         f"OPENBLAS_CORETYPE={os.environ.get('OPENBLAS_CORETYPE')}, "
         f"load average {os.getloadavg()[0]:.1f})"
     )
-    print(f"{'case':<22s} {'runs':>5s} {'base':>9s} {'current':>9s} {'current/base':>13s}")
+    print(
+        f"{'case':<22s} {'runs':>5s} {'base':>9s} {'current':>9s} {'current/base':>13s} "
+        f"{'min base':>9s} {'min current':>12s}"
+    )
     for case in runs["base"]:
         old, new = np.array(times["base"][case]), np.array(times["current"][case])
         print(
             f"{case:<22s} {old.size:5d} {np.median(old):9.2f} {np.median(new):9.2f} "
-            f"{np.median(new / old):13.3f}"
+            f"{np.median(new / old):13.3f} {old.min():9.2f} {new.min():12.2f}"
         )
 
 

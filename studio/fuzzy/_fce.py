@@ -31,6 +31,11 @@ import numpy as np
 from ._partition import memberships_in_place
 from ._workspace import scratch
 
+try:  # np.einsum without its Python-level wrapper: the same C function, called in every step
+    from numpy._core._multiarray_umath import c_einsum as _einsum
+except ImportError:  # numpy 1.x
+    _einsum = np.einsum
+
 
 @dataclass(frozen=True)
 class DataRows:
@@ -148,11 +153,11 @@ class PrototypeStep:
         if space.lines:
             pairs = x.reshape(space.pairs_shape)  # (B, c, 2, p): centre, direction
             np.multiply(pairs.swapaxes(1, 2), self.factors, out=space.block_vectors)
-            dots = np.einsum("bcp,bckp->bkc", pairs[:, :, 0], pairs)
+            dots = _einsum("bcp,bckp->bkc", pairs[:, :, 0], pairs)
             np.multiply(dots, self.dot_factors, out=space.block_dots)
         else:
             np.multiply(x, -2.0, out=space.block_vectors)
-            np.einsum("bcp,bcp->bc", x, x, out=space.block_dots)
+            _einsum("bcp,bcp->bc", x, x, out=space.block_dots)
         products = np.matmul(space.rows, space.data.augmented, out=space.products)
         if space.lines:
             square = np.multiply(space.along, space.along, out=space.square)
@@ -249,7 +254,7 @@ _sum = np.add.reduce
 
 def normalise(directions: np.ndarray) -> np.ndarray:
     """Scale the last axis to unit length in place (zero vectors stay zero)."""
-    norm = np.einsum("...p,...p->...", directions, directions)[..., None]
+    norm = _einsum("...p,...p->...", directions, directions)[..., None]
     np.sqrt(norm, out=norm)
     np.maximum(norm, TINY, out=norm)
     directions /= norm
