@@ -71,3 +71,8 @@ class NotFoundError(StudioError, LookupError):
 def choices(values: Iterable[object]) -> str:
     """Format valid choices for an error message: ``'a', 'b', 'c'``."""
     return ", ".join(repr(v) for v in values)
+
+
+class LimitError(FormatError):
+    """A file or document is larger than a declared limit (uncompressed bytes, samples,
+    map size, channels, nesting depth); the message names the limit and how to raise it."""

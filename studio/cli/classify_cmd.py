@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from studio.cli.limits import add_limit_options
 from studio.cli.output import print_json, print_table
 from studio.cli.spec_options import add_spec_options
 
@@ -49,6 +50,7 @@ def add_parser(sub) -> None:
         help="models to show per recording (default 5; --json has all)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON document")
+    add_limit_options(p)
     p.set_defaults(func=run)
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from studio.cli.limits import add_limit_options
 from studio.cli.output import print_json, progress_bar
 from studio.errors import StudioError
 
@@ -65,6 +66,7 @@ def add_parser(sub) -> None:
         help="keep recordings whose content is already in the dataset (default: skip them)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON document")
+    add_limit_options(p)
     p.set_defaults(func=run)
 
 

@@ -5,7 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from studio.cli.limits import add_limit_options
 from studio.cli.output import print_json, print_table
+from studio.errors import FormatError
 from studio.recordings.dataset import load_dataset, summarize
 from studio.recordings.mcap_io import read_recording
 
@@ -19,10 +21,15 @@ def add_parser(sub) -> None:
     )
     p.add_argument("path", type=Path, help="dataset folder or .mcap file")
     p.add_argument("--json", action="store_true", help="print one JSON document instead of tables")
+    add_limit_options(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    """Exit 0, 1 when some files of the folder are unreadable (listed), 2 when none is
+    readable or the path is not a recording or folder."""
+    if not args.path.exists():
+        raise FormatError(f"{args.path}: does not exist: not a dataset folder nor a .mcap file")
     if args.path.is_file():
         recs = {args.path.stem: read_recording(args.path)}
         errors: dict[str, str] = {}
@@ -34,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
     summary["unreadable"] = errors
     if args.json:
         print_json(summary)
-        return 1 if errors else 0
+        return _exit_code(recs, errors)
     print(
         f"{args.path}: {summary['recordings']} recordings, {len(summary['labels'])} labels, "
         f"{len(summary['subjects'])} subjects, {summary['samples']} samples"
@@ -63,4 +70,11 @@ def run(args: argparse.Namespace) -> int:
     )
     for msg in errors.values():
         print(f"unreadable: {msg}")
-    return 1 if errors else 0
+    return _exit_code(recs, errors)
+
+
+def _exit_code(recs: dict, errors: dict) -> int:
+    """0 all read, 1 some files unreadable, 2 none readable."""
+    if not errors:
+        return 0
+    return 1 if recs else 2

@@ -6,7 +6,9 @@ import argparse
 import sys
 
 from studio import __version__
+from studio.cli.limits import limits_from_args
 from studio.errors import StudioError
+from studio.recordings.limits import current_limits, use_limits
 
 COMMANDS = (
     "info_cmd",
@@ -46,7 +48,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(args.func(args) or 0)
+        with use_limits(limits_from_args(args) or current_limits()):
+            return int(args.func(args) or 0)
     except StudioError as exc:
         print(f"studio {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -27,6 +27,8 @@ from __future__ import annotations
 
 import json
 import math
+import re
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -38,6 +40,52 @@ from studio.gloves.coupling import DEFAULT_DIP_COUPLING, apply_dip_coupling
 from studio.hand.joints import JOINT_INDEX, JOINT_NAMES, N_JOINTS
 
 UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
+
+MAX_MAP_BYTES = 1 << 20
+"""Largest sensor map file [bytes] (1 MiB; the shipped ones are under 10 KB)."""
+MAX_CHANNELS = 512
+"""Most channels a sensor map may have (gloves have up to about 30)."""
+MAX_DEPTH = 16
+"""Deepest nesting of JSON objects and lists in a sensor map (the format needs 4)."""
+_JSON_STRING = re.compile(rb'"(?:[^"\\]|\\.)*"')
+
+
+def json_depth(data: bytes) -> int:
+    """The deepest nesting of ``{}`` / ``[]`` in JSON text, strings ignored; vectorised, so
+    a 1 MiB document is checked in milliseconds without recursing."""
+    codes = np.frombuffer(_JSON_STRING.sub(b'""', data), dtype=np.uint8)
+    step = np.isin(codes, (ord("{"), ord("["))).astype(np.int64)
+    step -= np.isin(codes, (ord("}"), ord("]")))
+    return int(np.cumsum(step).max(initial=0))
+
+
+def parse_map_json(data: bytes, where: str) -> Any:
+    """A sensor map document from JSON bytes that may come from anyone.
+
+    Refuses, each with a message naming ``where`` and the limit: more than
+    :data:`MAX_MAP_BYTES`, nesting deeper than :data:`MAX_DEPTH`, NaN or infinities, text
+    that is not UTF-8 JSON.
+
+    Raises:
+        SensorMapError: one of the above.
+    """
+    if len(data) > MAX_MAP_BYTES:
+        raise SensorMapError(
+            f"{where}: {len(data)} bytes, over the limit of {MAX_MAP_BYTES} bytes for a sensor map"
+        )
+    depth = json_depth(data)
+    if depth > MAX_DEPTH:
+        raise SensorMapError(
+            f"{where}: JSON nested {depth} levels deep, over the limit of {MAX_DEPTH}"
+        )
+
+    def refuse(constant: str) -> Any:
+        raise SensorMapError(f"{where}: {constant} is not a number a sensor map may hold")
+
+    try:
+        return json.loads(data.decode("utf-8"), parse_constant=refuse)
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise SensorMapError(f"{where}: not valid JSON ({exc})") from None
 
 
 @dataclass(frozen=True)
@@ -102,8 +150,12 @@ class SensorMap:
                 raise SensorMapError(
                     where + f"column {spec!r} must be a header name or a zero-based index >= 0"
                 )
-        labels = [c.label for c in self.channels]
-        dup = sorted({lbl for lbl in labels if labels.count(lbl) > 1})
+        if len(self.channels) > MAX_CHANNELS:
+            raise SensorMapError(
+                where + f"{len(self.channels)} channels, over the limit of {MAX_CHANNELS}"
+            )
+        counts = Counter(c.label for c in self.channels)
+        dup = sorted(lbl for lbl, n in counts.items() if n > 1)[:10]
         if dup:
             raise SensorMapError(where + f"duplicate channel name(s) {dup}")
         for ch in self.channels:
@@ -149,6 +201,11 @@ class SensorMap:
         raw_channels = doc.get("channels")
         if not isinstance(raw_channels, list):
             raise SensorMapError(f"sensor map {name!r}: 'channels' must be a list")
+        if len(raw_channels) > MAX_CHANNELS:
+            raise SensorMapError(
+                f"sensor map {name!r}: {len(raw_channels)} channels, over the limit of "
+                f"{MAX_CHANNELS}"
+            )
         channels = []
         ch_keys = {"column", "joint", "gain", "offset", "unit", "name"}
         for i, entry in enumerate(raw_channels):
@@ -200,14 +257,22 @@ class SensorMap:
 
     @classmethod
     def from_file(cls, path: str | Path) -> SensorMap:
+        """Read and validate a map file (at most :data:`MAX_MAP_BYTES`, see
+        :func:`parse_map_json`)."""
         path = Path(path)
+        where = f"sensor map file {path}"
         try:
-            doc = json.loads(path.read_text())
+            with open(path, "rb") as fh:
+                data = fh.read(MAX_MAP_BYTES + 1)
         except FileNotFoundError:
-            raise SensorMapError(f"sensor map file {path} does not exist") from None
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise SensorMapError(f"sensor map file {path}: not valid JSON ({exc})") from None
-        return cls.from_dict(doc, name=path.stem)
+            raise SensorMapError(f"{where} does not exist") from None
+        except OSError as exc:
+            raise SensorMapError(f"{where}: cannot be read ({exc.strerror or exc})") from None
+        if len(data) > MAX_MAP_BYTES:
+            raise SensorMapError(
+                f"{where}: over the limit of {MAX_MAP_BYTES} bytes for a sensor map"
+            )
+        return cls.from_dict(parse_map_json(data, where), name=path.stem)
 
     def to_dict(self) -> dict[str, Any]:
         time: dict[str, Any] = (

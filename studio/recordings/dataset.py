@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+import shutil
 from collections import Counter, defaultdict
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -11,8 +12,10 @@ from pathlib import Path
 import numpy as np
 
 from studio.errors import FormatError, StudioError
+from studio.recordings.limits import ReadLimits
 from studio.recordings.mcap_io import read_recording, write_recording
 from studio.recordings.recording import Recording
+from studio.recordings.staging import FILES_DIR, commit_batch, new_staging, pending_names
 
 _UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
 
@@ -39,20 +42,31 @@ class LoadReport:
     errors: dict[str, str] = field(default_factory=dict)
 
 
-def load_dataset(folder: str | Path, strict: bool = True) -> LoadReport:
+def load_dataset(
+    folder: str | Path, strict: bool = True, limits: ReadLimits | None = None
+) -> LoadReport:
     """Load every ``*.mcap`` file of a folder (sorted by name).
 
     Args:
         folder: the dataset folder.
         strict: raise on the first bad file (else collect errors in the report).
+        limits: what each file may decompress to and hold (default: ``current_limits()``).
+
+    Files that a committed batch is still moving in (:mod:`studio.recordings.staging`)
+    are left out until the whole batch is there.
     """
     folder = Path(folder)
     if not folder.is_dir():
         raise FormatError(f"{folder}: not a dataset folder (expected a folder of .mcap files)")
     report = LoadReport()
-    for path in sorted(folder.glob("*.mcap")):
+    hidden = pending_names(folder)  # before and after the listing: a batch mid-move
+    paths = sorted(folder.glob("*.mcap"))  # shows whole or not at all
+    hidden |= pending_names(folder)
+    for path in paths:
+        if path.name in hidden:
+            continue
         try:
-            report.recordings[path.stem] = read_recording(path)
+            report.recordings[path.stem] = read_recording(path, limits)
         except StudioError as exc:
             if strict:
                 raise
@@ -65,21 +79,29 @@ def load_dataset(folder: str | Path, strict: bool = True) -> LoadReport:
 def save_recordings(
     folder: str | Path, recordings: Iterable[Recording], overwrite: bool = False, progress=None
 ) -> list[Path]:
-    """Write recordings into a dataset folder, each file atomically.
+    """Write recordings into a dataset folder, all of them or none (one batch, see
+    :mod:`studio.recordings.staging`: staged in a hidden folder, then committed).
 
     A name already taken (by an existing file, or earlier in this call) gets a ``-2``,
     ``-3``... suffix unless ``overwrite`` is set; nothing stored is lost.
+
+    Args:
+        progress: called with 1 after each file is staged.
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     recordings = list(recordings)
     taken = set() if overwrite else {p.name for p in folder.glob("*.mcap")}
-    written: list[Path] = []
-    for rec, name in zip(recordings, unique_file_names(recordings, taken), strict=True):
-        written.append(write_recording(folder / name, rec))
-        if progress is not None:
-            progress(1)
-    return written
+    names = unique_file_names(recordings, taken)
+    staging = new_staging(folder)
+    try:
+        for rec, name in zip(recordings, names, strict=True):
+            write_recording(staging / FILES_DIR / name, rec)
+            if progress is not None:
+                progress(1)
+        return commit_batch(staging, folder, names)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
 
 
 def unique_file_names(recordings: Iterable[Recording], taken: set[str]) -> list[str]:

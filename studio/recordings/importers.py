@@ -25,6 +25,7 @@ from studio.errors import FormatError, SensorMapError, StudioError, choices
 from studio.gloves.library import shipped_glove_maps
 from studio.gloves.sensor_map import SensorMap
 from studio.recordings import csv_import, matlab_cells, ninapro
+from studio.recordings.limits import ReadLimits
 from studio.recordings.recording import Recording
 
 IMPORT_FORMATS = {"mcap", "csv", "ninapro", "matcells"}
@@ -84,21 +85,24 @@ def detect_format(path: str | Path) -> str:
 
 
 def _read_mcap(
-    path: Path, errors: dict[str, str] | None = None, origins: list[str] | None = None
+    path: Path,
+    errors: dict[str, str] | None = None,
+    origins: list[str] | None = None,
+    limits: ReadLimits | None = None,
 ) -> list[Recording]:
     """One MCAP file, or every ``*.mcap`` file of a folder (sorted by name); the file of
     each recording is appended to ``origins`` when given."""
     from studio.recordings import mcap_io  # imported only when needed
 
     if not path.is_dir():
-        rec = mcap_io.read_recording(path)
+        rec = mcap_io.read_recording(path, limits)
         if origins is not None:
             origins.append(str(path))
         return [rec]
     out = []
     for file in sorted(path.glob("*.mcap")):
         try:
-            out.append(mcap_io.read_recording(file))
+            out.append(mcap_io.read_recording(file, limits))
         except StudioError as exc:
             if errors is None:
                 raise
@@ -122,8 +126,10 @@ def _parameters(func, *skip: str) -> list[str]:
 
 VALID_OPTIONS: dict[str, list[str]] = {
     "csv": _parameters(csv_import.read_csv_recording, "path", "sensor_map"),
-    "ninapro": _parameters(ninapro.import_ninapro, "path", "sensor_map"),
-    "matcells": _parameters(matlab_cells.import_matlab_cells, "data_file", "sensor_map", "errors"),
+    "ninapro": _parameters(ninapro.import_ninapro, "path", "sensor_map", "limits"),
+    "matcells": _parameters(
+        matlab_cells.import_matlab_cells, "data_file", "sensor_map", "errors", "limits"
+    ),
     "mcap": [],
 }
 """Options :func:`import_path` passes on to each format's importer."""
@@ -143,6 +149,7 @@ def import_path(
     sensor_map: SensorMap | str | Path | None = None,
     errors: dict[str, str] | None = None,
     origins: list[str] | None = None,
+    limits: ReadLimits | None = None,
     **options: Any,
 ) -> list[Recording]:
     """Import a file or folder into Recording values.
@@ -160,6 +167,9 @@ def import_path(
             appended, in order (an MCAP recording's ``source`` names the file it was first
             imported from, not the ``.mcap`` file read now; for the other formats it is
             ``source``). Messages about a recording (e.g. a duplicate) name this file.
+        limits: what one file may decompress to and how many samples it may hold
+            (MCAP, NinaPro, MATLAB cells; default ``DEFAULT_LIMITS``); checked before the
+            memory is spent.
         **options: importer options (see :data:`VALID_OPTIONS`; the aliases of
             :data:`OPTION_ALIASES` are accepted too); an option the format does not take is
             an error that lists the ones it does.
@@ -187,7 +197,7 @@ def import_path(
             f"{choices(VALID_OPTIONS[format]) or 'none'}"
         )
     if format == "mcap":
-        return _read_mcap(path, errors, origins)
+        return _read_mcap(path, errors, origins, limits)
     if format == "csv" and sensor_map is None:
         raise SensorMapError(
             f"{path}: CSV import needs a sensor map (which column is which joint); "
@@ -195,6 +205,8 @@ def import_path(
         )
     if format in ("csv", "matcells"):
         options["errors"] = errors
+    if format in ("ninapro", "matcells"):
+        options["limits"] = limits
     recs = _IMPORTERS[format](path, sensor_map=sensor_map, **options)
     if origins is not None:
         origins.extend(r.source or str(path) for r in recs)

@@ -35,16 +35,28 @@ from studio.gloves.library import (
 )
 from studio.gloves.sensor_map import TIME_UNITS, SensorMap
 from studio.recordings.from_glove import recording_from_raw
+from studio.recordings.limits import ReadLimits, current_limits
+from studio.recordings.mat_guard import check_mat
 from studio.recordings.recording import Recording
 
 ROW_KINDS = ("subjects", "objects")
 
 
-def load_mat(path: str | Path) -> dict[str, Any]:
-    """The variables of a MATLAB .mat file (v4-v7.2), without ``__header__`` and friends."""
+def load_mat(path: str | Path, limits: ReadLimits | None = None) -> dict[str, Any]:
+    """The variables of a MATLAB .mat file (v4-v7.2), without ``__header__`` and friends.
+
+    The variable headers and compressed sizes are checked against ``limits`` (default:
+    :func:`~studio.recordings.limits.current_limits`) before anything is loaded
+    (:func:`studio.recordings.mat_guard.check_mat`).
+
+    Raises:
+        LimitError: the file would take more than the limits to load.
+        FormatError: missing, unreadable, truncated or v7.3 (HDF5) file.
+    """
     path = Path(path)
     if not path.is_file():
         raise FormatError(f"{path}: does not exist or is not a file")
+    check_mat(path, limits or current_limits())
     try:
         data = scipy.io.loadmat(str(path))
     except NotImplementedError:
@@ -97,6 +109,7 @@ def import_matlab_cells(
     split_at_time_resets: bool = True,
     sample_rate: float | None = None,
     errors: dict[str, str] | None = None,
+    limits: ReadLimits | None = None,
 ) -> list[Recording]:
     """Import every trial of a subjects x objects cell array of joint angles.
 
@@ -120,6 +133,7 @@ def import_matlab_cells(
         sample_rate: sample rate [Hz] for data without time stamps (default: the map's).
         errors: None to raise on the first bad cell; a dict to record ``{cell: message}``
             for each bad cell and import the others.
+        limits: what each .mat file may take to load (default: ``current_limits()``).
 
     Returns:
         Recordings ordered by subject, label, trial.
@@ -130,8 +144,8 @@ def import_matlab_cells(
     rows = rows or layout.get("rows", "subjects")
     if rows not in ROW_KINDS:
         raise FormatError(f"unknown rows={rows!r}; valid: {choices(ROW_KINDS)}")
-    grid = _cell_variable(load_mat(data_file), data_variable, data_file, "data")
-    times = _time_grid(data_file, time_file, time_variable, grid.shape, rate)
+    grid = _cell_variable(load_mat(data_file, limits), data_variable, data_file, "data")
+    times = _time_grid(data_file, time_file, time_variable, grid.shape, rate, limits)
     if rows == "objects":
         grid, times = grid.T, (None if times is None else times.T)
     n_subj, n_obj = grid.shape
@@ -160,7 +174,7 @@ def import_matlab_cells(
     return out
 
 
-def _time_grid(data_file, time_file, time_variable, shape, rate) -> np.ndarray | None:
+def _time_grid(data_file, time_file, time_variable, shape, rate, limits) -> np.ndarray | None:
     """The time-stamp cells (same shape as the data cells), or None to use ``rate``."""
     if time_file is None and time_variable is None:
         if rate is None:
@@ -170,7 +184,7 @@ def _time_grid(data_file, time_file, time_variable, shape, rate) -> np.ndarray |
             )
         return None
     source = time_file if time_file is not None else data_file
-    times = _cell_variable(load_mat(source), time_variable, source, "time")
+    times = _cell_variable(load_mat(source, limits), time_variable, source, "time")
     if times.shape != shape:
         raise FormatError(f"{source}: time cells have shape {times.shape}, data cells {shape}")
     return times

@@ -17,16 +17,24 @@ arrays and metadata (JSON floats round-trip exactly).
 
 from __future__ import annotations
 
+import io
 import json
-from collections.abc import Callable
+import os
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
+import lz4.frame  # type: ignore[import-untyped]
 import numpy as np
-from mcap.reader import make_reader
+import zstandard
+from mcap.data_stream import ReadDataStream
+from mcap.opcode import Opcode
+from mcap.records import Channel, Chunk, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from studio.atomic import atomic_write
-from studio.errors import FormatError, StudioError
+from studio.errors import FormatError, RecordingError, StudioError
+from studio.recordings.limits import ReadLimits, current_limits
 from studio.recordings.mcap_schemas import (
     FORMAT_VERSION,
     TOPIC_FRAMES,
@@ -140,14 +148,24 @@ def write_recording(
     return atomic_write(path, lambda stream: _write(stream, rec, frames_fn, frames_rate_hz))
 
 
-def read_recording(path: str | Path) -> Recording:
+def read_recording(path: str | Path, limits: ReadLimits | None = None) -> Recording:
     """Read a recording written by :func:`write_recording`.
 
+    Args:
+        path: the ``.mcap`` file.
+        limits: what the file may decompress to and how many samples it may hold
+            (default: :func:`~studio.recordings.limits.current_limits`); each chunk's
+            declared size is checked before it is decompressed, and decompression stops
+            at the declared size.
+
     Raises:
+        LimitError: a chunk or the file decompresses past the limit, or holds too many
+            samples (checked before the memory is spent).
         FormatError: the file is missing, empty, truncated, not MCAP, or lacks the
             studio's channels/metadata (the message names the file and what is missing).
     """
     path = Path(path)
+    limits = limits or current_limits()
     try:
         with open(path, "rb") as stream:
             head = stream.read(len(MCAP_MAGIC))
@@ -156,20 +174,120 @@ def read_recording(path: str | Path) -> Recording:
             if head != MCAP_MAGIC:
                 raise FormatError(f"{path}: not an MCAP file (bad magic bytes)")
             stream.seek(0)
-            return _read(stream, path)
-    except StudioError:
+            return _read(stream, path, limits, os.fstat(stream.fileno()).st_size)
+    except StudioError as exc:
+        if str(path) not in str(exc):  # every message names the file
+            exc.args = (f"{path}: {exc}",)
         raise
     except FileNotFoundError:
         raise FormatError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise FormatError(f"{path}: is a folder, not an MCAP file") from None
+    except RecursionError:
+        raise FormatError(f"{path}: JSON in the MCAP file is nested too deeply") from None
     except Exception as exc:  # the mcap library raises many kinds on corrupt input
         raise FormatError(
             f"{path}: unreadable or truncated MCAP file ({type(exc).__name__}: {exc})"
         ) from None
 
 
-def _read(stream, path: Path) -> Recording:
-    reader = make_reader(stream)
-    meta = {m.name: m.metadata for m in reader.iter_metadata()}
+def _decompress(chunk: Chunk, where: str) -> bytes:
+    """A chunk's records, decompressed to at most its declared ``uncompressed_size`` [bytes]
+    (a chunk that expands further is refused, so memory stays within what was checked)."""
+    size = chunk.uncompressed_size
+    if chunk.compression == "":
+        data = chunk.data
+    elif chunk.compression == "zstd":
+        reader = zstandard.ZstdDecompressor().stream_reader(
+            io.BytesIO(chunk.data), read_across_frames=True
+        )
+        data = reader.read(size + 1)
+    elif chunk.compression == "lz4":
+        data = lz4.frame.LZ4FrameDecompressor().decompress(chunk.data, max_length=size + 1)
+    else:
+        raise FormatError(f"{where}: unknown chunk compression {chunk.compression[:40]!r}")
+    if len(data) != size:
+        raise FormatError(
+            f"{where}: a chunk declares {size} bytes uncompressed but holds "
+            f"{'more' if len(data) > size else len(data)}"
+        )
+    return data
+
+
+def _chunk_records(data: bytes) -> Iterator[object]:
+    """The Schema, Channel and Message records inside a decompressed chunk (the only kinds
+    a chunk may hold: anything else, e.g. the zero bytes of a bomb, is refused at once
+    rather than skipped record by record)."""
+    stream, end = ReadDataStream(io.BytesIO(data)), len(data)
+    while stream.count < end:
+        opcode, length = stream.read1(), stream.read8()
+        if length > end - stream.count:
+            raise FormatError(f"a record in a chunk claims {length} bytes, past the chunk's end")
+        if opcode == Opcode.CHANNEL:
+            yield Channel.read(stream)
+        elif opcode == Opcode.MESSAGE:
+            yield Message.read(stream, length)
+        elif opcode == Opcode.SCHEMA:
+            yield Schema.read(stream)
+        else:
+            raise FormatError(
+                f"a chunk holds a record of kind {opcode:#04x} at byte {stream.count - 9}; "
+                "a chunk holds only schemas, channels and messages"
+            )
+
+
+def _records(stream, where: str, limits: ReadLimits, file_size: int) -> Iterator[object]:
+    """Every record of the file in order, chunks decompressed within ``limits``."""
+    used = 0
+    reader = StreamReader(stream, emit_chunks=True, record_size_limit=file_size)
+    for record in reader.records:
+        if not isinstance(record, Chunk):
+            yield record
+            continue
+        limits.check_bytes(where, used + record.uncompressed_size, "its chunks decompress to")
+        data = _decompress(record, where)
+        used += len(data)
+        yield from _chunk_records(data)
+
+
+def _read(stream, path: Path, limits: ReadLimits, file_size: int) -> Recording:
+    where = str(path)
+    topics: dict[int, str] = {}
+    meta: dict[str, dict[str, str]] = {}
+    t: list = []
+    q: list = []
+    raw: list = []
+    joint_names: tuple[str, ...] | None = None
+    n_messages = 0
+    for record in _records(stream, where, limits, file_size):
+        if isinstance(record, Channel):
+            topics[record.id] = record.topic
+        elif isinstance(record, Metadata):
+            meta[record.name] = record.metadata
+        elif isinstance(record, Message):
+            n_messages += 1  # joints, glove and frames: at most 3 per sample
+            limits.check_samples(where, (n_messages + 2) // 3)
+            topic = topics.get(record.channel_id)
+            if topic == TOPIC_JOINTS:
+                body = json.loads(record.data)
+                limits.check_samples(where, len(t) + 1)
+                t.append(body["sample_time"])
+                names = tuple(j["name"] for j in body["joints"])
+                if joint_names is None:
+                    joint_names = names
+                if names != joint_names:
+                    raise FormatError(
+                        f"{path}: sample {len(t) - 1} names joints {names}, expected {joint_names}"
+                    )
+                q.append([j["position"] for j in body["joints"]])
+            elif topic == TOPIC_GLOVE:
+                limits.check_samples(where, len(raw) + 1)
+                raw.append(json.loads(record.data)["values"])
+    return _recording(path, meta, t, q, raw)
+
+
+def _recording(path: Path, meta: dict, t: list, q: list, raw: list) -> Recording:
+    """The Recording from the messages and metadata read (validated on construction)."""
     if "studio.recording" not in meta:
         raise FormatError(
             f"{path}: MCAP file has no 'studio.recording' metadata (not written by the studio?)"
@@ -177,32 +295,22 @@ def _read(stream, path: Path) -> Recording:
     info = {k: json.loads(v) for k, v in meta["studio.recording"].items() if k != "format_version"}
     joint_names = tuple(info.pop("joint_names"))
     sensor_names = info.pop("sensor_names")
-    t, q, raw = [], [], []
-    for _schema, channel, message in reader.iter_messages(topics=[TOPIC_JOINTS, TOPIC_GLOVE]):
-        body = json.loads(message.data)
-        if channel.topic == TOPIC_JOINTS:
-            t.append(body["sample_time"])
-            names = tuple(j["name"] for j in body["joints"])
-            if names != joint_names:
-                raise FormatError(
-                    f"{path}: sample {len(t) - 1} names joints {names}, expected {joint_names}"
-                )
-            q.append([j["position"] for j in body["joints"]])
-        else:
-            raw.append(body["values"])
     if not t:
         raise FormatError(f"{path}: no joint states on {TOPIC_JOINTS}")
     if sensor_names is not None and len(raw) != len(t):
         raise FormatError(f"{path}: {len(raw)} raw glove samples for {len(t)} joint samples")
     calibration = json.loads(meta.get("studio.calibration", {}).get("json", "{}"))
     extra = json.loads(meta.get("studio.extra", {}).get("json", "{}"))
-    return Recording(
-        t=np.array(t),
-        q=np.array(q).reshape(len(t), len(joint_names)),
-        joint_names=joint_names,
-        raw=np.array(raw) if sensor_names is not None else None,
-        sensor_names=None if sensor_names is None else tuple(sensor_names),
-        calibration=calibration,
-        extra=extra,
-        **info,
-    )
+    try:
+        return Recording(
+            t=np.array(t, dtype=float),
+            q=np.array(q, dtype=float).reshape(len(t), len(joint_names)),
+            joint_names=joint_names,
+            raw=np.array(raw, dtype=float) if sensor_names is not None else None,
+            sensor_names=None if sensor_names is None else tuple(sensor_names),
+            calibration=calibration,
+            extra=extra,
+            **info,
+        )
+    except RecordingError as exc:
+        raise RecordingError(f"{path}: {exc}") from None

@@ -28,6 +28,7 @@ from studio.errors import FormatError
 from studio.gloves.library import load_glove_map, resolve_channel_columns
 from studio.gloves.sensor_map import SensorMap
 from studio.recordings.from_glove import recording_from_raw
+from studio.recordings.limits import ReadLimits
 from studio.recordings.matlab_cells import load_mat
 from studio.recordings.recording import Recording
 
@@ -57,8 +58,26 @@ def repetition_runs(stimulus: np.ndarray, repetition: np.ndarray) -> np.ndarray:
     return np.column_stack([starts, stops, stimulus[starts], repetition[starts]]).astype(int)
 
 
-def _column(data: dict, name: str, n: int, path: Path) -> np.ndarray:
+def _numeric(data: dict, name: str, path: Path) -> np.ndarray:
+    """Variable ``name`` as a float array; FormatError naming it when it is not numeric
+    (a string, a cell or struct array, complex values)."""
     arr = np.asarray(data[name])
+    if arr.dtype.kind not in "biuf":
+        raise FormatError(
+            f"{path}: {name!r} must be a numeric array, got {_kind(arr)} of shape {arr.shape}"
+        )
+    return arr.astype(float)
+
+
+def _kind(arr: np.ndarray) -> str:
+    """What a MATLAB variable is, in MATLAB's words."""
+    return {"U": "a string", "S": "a string", "O": "a cell or struct array", "c": "complex"}.get(
+        arr.dtype.kind, f"dtype {arr.dtype}"
+    )
+
+
+def _column(data: dict, name: str, n: int, path: Path) -> np.ndarray:
+    arr = _numeric(data, name, path)
     if arr.size != n:
         raise FormatError(f"{path}: {name!r} has {arr.size} values but 'glove' has {n} rows")
     values = arr.ravel().astype(float)
@@ -82,6 +101,7 @@ def import_ninapro(
     sample_rate: float | None = None,
     subject: str | None = None,
     min_samples: int = 2,
+    limits: ReadLimits | None = None,
 ) -> list[Recording]:
     """One recording per repetition of each movement in a NinaPro .mat file.
 
@@ -95,6 +115,8 @@ def import_ninapro(
         subject: subject id; default ``"S<n>"`` from the file's ``subject`` variable, else
             ``"unknown"``.
         min_samples: runs shorter than this are skipped with a warning.
+        limits: what the file may take to load (default: ``current_limits()``), checked from
+            its variable headers before it is loaded.
 
     Returns:
         Recordings in file order; ``demo_index`` counts the repetitions of each label from 0,
@@ -110,15 +132,15 @@ def import_ninapro(
     rate = float(sample_rate or sensor_map.sample_rate or DEFAULT_SAMPLE_RATE)
     if not (np.isfinite(rate) and rate > 0):
         raise FormatError(f"sample_rate must be > 0 Hz, got {sample_rate}")
-    data = load_mat(path)
+    data = load_mat(path, limits)
     missing = [v for v in REQUIRED_VARIABLES if v not in data]
     if missing:
         raise FormatError(
             f"{path}: not a NinaPro file: missing variable(s) {missing}; "
             f"variables in the file: {', '.join(sorted(data)) or 'none'}"
         )
-    glove = np.asarray(data["glove"], dtype=float)
-    if glove.ndim != 2:
+    glove = _numeric(data, "glove", path)
+    if glove.ndim != 2 or glove.shape[0] == 0 or glove.shape[1] == 0:
         raise FormatError(f"{path}: 'glove' must be an (n, channels) array, got {glove.shape}")
     n = glove.shape[0]
     stimulus = _column(data, "restimulus", n, path)

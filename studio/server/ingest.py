@@ -1,10 +1,13 @@
 """Import an uploaded glove file into the dataset: all of it, or nothing.
 
 Steps: copy the upload (size-limited, sanitised name) into a hidden workspace inside the
-dataset folder; import it with :func:`studio.recordings.importers.import_path`; compute
-every recording's normalised fingertips (so kinematics problems surface now); write each as
-MCAP in the workspace (``write_recording``: temp file + rename); only then rename the files
-into the dataset folder. A failure at any step leaves the folder and the store unchanged.
+dataset folder; import it with :func:`studio.recordings.importers.import_path` within the
+read limits tied to the upload limit (:meth:`ReadLimits.for_upload`: a decompression bomb is
+refused before it is inflated); compute every recording's normalised fingertips (so
+kinematics problems surface now); write each as MCAP in the workspace; only then commit the
+batch into the dataset folder (:func:`studio.recordings.staging.commit_batch`: a manifest,
+then renames; a crash in between is finished at start-up by ``clean_leftovers``). A failure
+at any step leaves the folder and the store unchanged.
 
 An upload is idempotent: a recording whose content (times, joint angles: its
 ``content_hash``) is already in the dataset, or earlier in the same upload, is not added
@@ -26,8 +29,10 @@ from studio.primitives.normalise import DEFAULT_STEPS, normalised_demo
 from studio.recordings.dataset import unique_file_names
 from studio.recordings.duplicates import Duplicate, split_new
 from studio.recordings.importers import detect_format, import_path
+from studio.recordings.limits import ReadLimits
 from studio.recordings.mcap_io import write_recording
 from studio.recordings.recording import Recording
+from studio.recordings.staging import FILES_DIR, commit_batch
 from studio.server.errors import UploadError
 from studio.server.state import DatasetStore
 from studio.server.uploads import copy_upload, workspace
@@ -101,7 +106,8 @@ def _read(req: ImportRequest, work: Path, limit: int) -> list[Recording]:
         sensor_map = load_glove_map(map_path)
     elif req.sensor_map:
         sensor_map = load_shipped_glove_map(req.sensor_map)  # a name, never a server path
-    recs = import_path(path, fmt, sensor_map, None, **req.options)
+    limits = ReadLimits.for_upload(limit)
+    recs = import_path(path, fmt, sensor_map, None, limits=limits, **req.options)
     if not recs:
         raise UploadError(f"{path.name}: holds no recordings")
     return [r.replace(source=_scrub(r.source, work)) for r in recs]
@@ -118,25 +124,16 @@ def import_upload(store: DatasetStore, req: ImportRequest, limit: int) -> Upload
         recs = read_upload(req, work, limit)
         for rec in recs:  # kinematics problems surface before anything is stored
             normalised_demo(rec, store.kinematics, DEFAULT_STEPS)
-        out = work / "out"
+        out = work / FILES_DIR
         out.mkdir()
         with store.lock:  # the duplicate check and the add are one step
             dups: list[Duplicate] = []
             if not req.allow_duplicates:
                 recs, dups = split_new(recs, store.recordings)
             names = unique_file_names(recs, store.taken_names())
-            pairs = zip(names, recs, strict=True)
-            staged = [write_recording(out / name, rec) for name, rec in pairs]
-            moved: list[Path] = []
-            try:
-                for src in staged:
-                    dest = store.folder / src.name
-                    os.replace(src, dest)
-                    moved.append(dest)
-            except BaseException:
-                for dest in moved:
-                    dest.unlink(missing_ok=True)
-                raise
+            for name, rec in zip(names, recs, strict=True):
+                write_recording(out / name, rec)
+            commit_batch(work, store.folder, names)  # all at once, also across a crash
             added = dict(zip(names, recs, strict=True))
             store.add(added)
             existing: dict[str, Recording] = {}

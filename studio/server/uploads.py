@@ -21,6 +21,7 @@ from pathlib import Path
 from fastapi import UploadFile
 
 from studio.recordings.dataset import safe_name
+from studio.recordings.staging import STAGING_PREFIX
 from studio.server.errors import UploadError, UploadTooLargeError
 
 CHUNK = 1 << 20
@@ -124,9 +125,10 @@ def workspace(parent: Path) -> Iterator[Path]:
     """A hidden temporary folder inside ``parent`` (same file system: renames are atomic).
 
     ``load_dataset`` reads only ``parent/*.mcap``, so the folder never shows as data; it is
-    removed however the block ends.
+    removed however the block ends, and at start-up after a crash
+    (:func:`studio.recordings.staging.clean_leftovers`).
     """
-    path = Path(tempfile.mkdtemp(prefix=".upload-", dir=parent))
+    path = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=parent))
     try:
         yield path
     finally:
