@@ -3,15 +3,19 @@
 The dataset (a folder of MCAP recordings) is loaded once; recordings are added and removed
 through :class:`DatasetStore`, which keeps the folder and its in-memory view in step.
 Normalised demonstrations (fingertips and joint angles at N steps) and full-rate fingertips
-are cached per recording id, so a refit never recomputes kinematics. A store can also hold
-recordings that live in no folder (``DatasetStore.in_memory``). Thread-safe.
+are cached per recording id, so a refit never recomputes kinematics. The cache is bounded
+by bytes (``cache_bytes``, default :data:`DEFAULT_CACHE_BYTES`): past the bound the least
+recently used arrays are dropped (and recomputed when asked for again). A store can also
+hold recordings that live in no folder (``DatasetStore.in_memory``). Thread-safe.
 """
 
 from __future__ import annotations
 
 import threading
-from collections.abc import Mapping
+from collections import OrderedDict
+from collections.abc import Callable, Hashable, Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -21,6 +25,62 @@ from studio.primitives.normalise import DEFAULT_STEPS, normalised_demo
 from studio.recordings.dataset import load_dataset
 from studio.recordings.recording import Recording
 
+DEFAULT_CACHE_BYTES = 256 * 2**20
+
+
+def _nbytes(value: Any) -> int:
+    """Bytes held by an array or a tuple of arrays."""
+    if isinstance(value, tuple):
+        return sum(_nbytes(v) for v in value)
+    return int(getattr(value, "nbytes", 0))
+
+
+class ByteLRU:
+    """A mapping bounded by the bytes of its values, least recently used dropped first.
+
+    A value larger than the whole bound is returned but not kept. Not thread-safe on its
+    own (the store's lock guards it).
+
+    Args:
+        max_bytes: the bound [bytes] (> 0).
+    """
+
+    def __init__(self, max_bytes: int = DEFAULT_CACHE_BYTES) -> None:
+        if not int(max_bytes) > 0:
+            raise ValueError(f"the cache bound must be > 0 bytes, got {max_bytes}")
+        self.max_bytes = int(max_bytes)
+        self.nbytes = 0
+        self._items: OrderedDict[Hashable, tuple[Any, int]] = OrderedDict()
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __contains__(self, key: Hashable) -> bool:
+        return key in self._items
+
+    def keys(self) -> list[Hashable]:
+        return list(self._items)
+
+    def get_or_make(self, key: Hashable, make: Callable[[], Any]) -> Any:
+        """The cached value of ``key`` (now the most recent), else ``make()`` kept."""
+        if key in self._items:
+            self._items.move_to_end(key)
+            return self._items[key][0]
+        value = make()
+        size = _nbytes(value)
+        if size <= self.max_bytes:
+            self._items[key] = (value, size)
+            self.nbytes += size
+            while self.nbytes > self.max_bytes:
+                self.pop(next(iter(self._items)))
+        return value
+
+    def pop(self, key: Hashable) -> None:
+        """Forget ``key`` (nothing when absent)."""
+        item = self._items.pop(key, None)
+        if item is not None:
+            self.nbytes -= item[1]
+
 
 class DatasetStore:
     """The recordings of a dataset folder, by id (file stem), with cached derived arrays.
@@ -29,9 +89,10 @@ class DatasetStore:
         folder: the dataset folder (must exist; may be empty).
         warm: compute the normalised demonstrations at the default N now (the server's
             start-up, so that the first refit is quick).
+        cache_bytes: memory the cached derived arrays may use (None: 256 MiB).
     """
 
-    def __init__(self, folder: Path, warm: bool = True) -> None:
+    def __init__(self, folder: Path, warm: bool = True, cache_bytes: int | None = None) -> None:
         folder = Path(folder)
         if not folder.is_dir():
             raise FormatError(
@@ -46,8 +107,7 @@ class DatasetStore:
             report = load_dataset(folder, strict=False)
             self.recordings = report.recordings
             self.load_errors = {Path(k).name: v for k, v in report.errors.items()}
-        self._normalised: dict[tuple[str, int], tuple[np.ndarray, np.ndarray]] = {}
-        self._tips: dict[str, np.ndarray] = {}
+        self.cache = ByteLRU(cache_bytes or DEFAULT_CACHE_BYTES)
         if warm:
             for rec_id in self.recordings:  # the refit hot path, once
                 self.normalised(rec_id, DEFAULT_STEPS)
@@ -61,8 +121,7 @@ class DatasetStore:
         store.kinematics = KinematicsCache()
         store.recordings = dict(recordings)
         store.load_errors = {}
-        store._normalised = {}
-        store._tips = {}
+        store.cache = ByteLRU()
         return store
 
     def by_hash(self) -> dict[str, str]:
@@ -95,21 +154,21 @@ class DatasetStore:
         self, rec_id: str, n_steps: int = DEFAULT_STEPS
     ) -> tuple[np.ndarray, np.ndarray]:
         """Fingertips (5, N, 3) [m] and joint angles (N, 20) [rad] at N steps (cached)."""
-        key = (rec_id, int(n_steps))
         with self.lock:
-            if key not in self._normalised:
-                self._normalised[key] = normalised_demo(
-                    self.get(rec_id), self.kinematics, int(n_steps)
-                )
-            return self._normalised[key]
+            rec = self.get(rec_id)
+            return self.cache.get_or_make(
+                ("normalised", rec_id, int(n_steps)),
+                lambda: normalised_demo(rec, self.kinematics, int(n_steps)),
+            )
 
     def fingertips(self, rec_id: str) -> np.ndarray:
         """Full-rate fingertips (5, n, 3) [m] of a recording at its hand scale (cached)."""
         with self.lock:
-            if rec_id not in self._tips:
-                rec = self.get(rec_id)
-                self._tips[rec_id] = self.kinematics(rec.hand_scale).fingertips(rec.joint_angles())
-            return self._tips[rec_id]
+            rec = self.get(rec_id)
+            return self.cache.get_or_make(
+                ("fingertips", rec_id),
+                lambda: self.kinematics(rec.hand_scale).fingertips(rec.joint_angles()),
+            )
 
     # ------------------------------------------------------------------ changes
     def taken_names(self) -> set[str]:
@@ -133,7 +192,7 @@ class DatasetStore:
             rec = self.get(rec_id)
             (self.folder / f"{rec_id}.mcap").unlink(missing_ok=True)
             del self.recordings[rec_id]
-            self._tips.pop(rec_id, None)
-            for key in [k for k in self._normalised if k[0] == rec_id]:
-                del self._normalised[key]
+            for key in self.cache.keys():
+                if isinstance(key, tuple) and key[1] == rec_id:
+                    self.cache.pop(key)
             return rec

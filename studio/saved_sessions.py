@@ -8,15 +8,20 @@ Format (``"format": "grasp-studio.session"``, version 1)::
                 it, as ``demo`` for ``sessions/demo``; else absolute),
      "recording_ids": the dataset's recording ids when saved,
      "parameters": the page's state (slider values, selection; a JSON object),
-     "library": a grasp library (see studio.primitives.library)}
+     "library": a grasp library (see studio.primitives.library),
+     "owner": optional, the SHA-256 of the id of the browser session that saved it}
 
 A file is written atomically and never overwritten unless asked, so a save cannot lose an
-earlier session.
+earlier session; a file with an ``owner`` is overwritten only by that same session
+(:class:`SessionOwnerError` otherwise). Answers to clients name the dataset relative to
+the sessions folder (:meth:`SavedSession.summary`), never by an absolute path.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import hmac
 import json
 import re
 import threading
@@ -43,6 +48,23 @@ class SessionExistsError(StudioError):
     """A save under a name already taken, without ``overwrite`` (HTTP 409)."""
 
 
+class SessionOwnerError(SessionExistsError):
+    """An overwrite of a session saved by another browser session (HTTP 409)."""
+
+
+def owner_hash(session_id: str) -> str:
+    """What a session file keeps of the id of the session that saved it."""
+    return hashlib.sha256(f"grasp-studio.session-owner:{session_id}".encode()).hexdigest()
+
+
+def shown_dataset(dataset: Path, base: Path | None) -> str:
+    """A dataset folder for a client: relative to ``base`` when inside it, else its name."""
+    dataset = Path(dataset).resolve()
+    if base is not None and dataset.is_relative_to(Path(base).resolve()):
+        return dataset.relative_to(Path(base).resolve()).as_posix()
+    return dataset.name
+
+
 class DatasetMismatchError(StudioError):
     """A session saved on another dataset than the one being served (HTTP 409)."""
 
@@ -67,6 +89,8 @@ class SavedSession:
     recording_ids: list[str]
     parameters: dict[str, Any]
     library: GraspLibrary
+    owner: str = ""
+    """SHA-256 of the saving session's id (:func:`owner_hash`); '' when not known."""
 
     def to_dict(self, base: Path | None = None) -> dict[str, Any]:
         """The JSON document; ``dataset`` relative to ``base`` when it lies inside it."""
@@ -82,13 +106,16 @@ class SavedSession:
             "recording_ids": list(self.recording_ids),
             "parameters": self.parameters,
             "library": self.library.to_dict(),
+            **({"owner": self.owner} if self.owner else {}),
         }
 
-    def summary(self) -> dict[str, Any]:
+    def summary(self, base: Path | None = None) -> dict[str, Any]:
+        """What a client is shown: the dataset relative to ``base`` (the sessions folder),
+        or its name when outside it; never the owner."""
         return {
             "name": self.name,
             "saved_at": self.saved_at,
-            "dataset": str(self.dataset),
+            "dataset": shown_dataset(self.dataset, base),
             "recordings": len(self.recording_ids),
             "grasps": self.library.labels,
             "parameters": self.parameters,
@@ -114,6 +141,9 @@ class SavedSession:
         ids = doc.get("recording_ids", [])
         if not isinstance(ids, list) or not all(isinstance(i, str) for i in ids):
             raise FormatError(f"{source}: 'recording_ids' must be a list of strings")
+        owner = doc.get("owner", "")
+        if not isinstance(owner, str):
+            raise FormatError(f"{source}: 'owner' must be a string")
         return cls(
             name=str(doc["name"]),
             saved_at=str(doc.get("saved_at", "")),
@@ -121,6 +151,7 @@ class SavedSession:
             recording_ids=ids,
             parameters=doc["parameters"],
             library=GraspLibrary.from_dict(doc["library"], source=f"{source} (library)"),
+            owner=owner,
         )
 
 
@@ -136,12 +167,18 @@ def save_session(
     parameters: dict[str, Any],
     library: GraspLibrary,
     overwrite: bool = False,
+    owner: str | None = None,
 ) -> SavedSession:
     """Write ``<folder>/<name>.studio.json`` atomically.
+
+    Args:
+        owner: the id of the browser session saving it (kept as :func:`owner_hash`); only
+            that session may overwrite the file later. None: no owner (the command line).
 
     Raises:
         ParameterError: a bad name, or parameters that are not a small JSON object.
         SessionExistsError: the name is taken and ``overwrite`` is false.
+        SessionOwnerError: the file was saved by another session.
     """
     path = session_path(folder, name)
     if not isinstance(parameters, dict):
@@ -155,6 +192,7 @@ def save_session(
         recording_ids=list(recording_ids),
         parameters=parameters,
         library=library,
+        owner=owner_hash(owner) if owner is not None else "",
     )
     try:
         text = json.dumps(saved.to_dict(base=Path(folder)), allow_nan=False)
@@ -167,6 +205,8 @@ def save_session(
             raise SessionExistsError(
                 f"a session named {name!r} exists already; choose another name or overwrite it"
             )
+        if path.exists():
+            _check_owner(path, name, saved.owner)
         try:
             Path(folder).mkdir(parents=True, exist_ok=True)
             atomic_write_text(path, text)
@@ -175,6 +215,20 @@ def save_session(
                 f"cannot save session {name!r} in {folder} ({exc.strerror or exc})"
             ) from None
     return saved
+
+
+def _check_owner(path: Path, name: str, owner: str) -> None:
+    """SessionOwnerError when ``path`` was saved by another session than ``owner``."""
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+        saved_by = doc.get("owner", "") if isinstance(doc, dict) else ""
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+        saved_by = ""  # an unreadable file: nothing to protect but the name
+    if isinstance(saved_by, str) and saved_by and not hmac.compare_digest(saved_by, owner):
+        raise SessionOwnerError(
+            f"session {name!r} was saved by another browser session; only that session may "
+            "overwrite it: save under another name"
+        )
 
 
 def read_session(path: Path) -> SavedSession:
@@ -218,7 +272,7 @@ def check_dataset(saved: SavedSession, served: Path) -> None:
     """DatasetMismatchError unless ``saved`` was made on the dataset folder ``served``."""
     if saved.dataset.resolve() != Path(served).resolve():
         raise DatasetMismatchError(
-            f"session {saved.name!r} was saved on the dataset {saved.dataset}, but this server "
-            f"serves {Path(served).resolve()}; restart with "
+            f"session {saved.name!r} was saved on the dataset {saved.dataset.name!r}, but this "
+            f"server serves {Path(served).resolve().name!r}; restart with "
             f"'studio serve --session <sessions folder>/{saved.name}{SUFFIX}'"
         )

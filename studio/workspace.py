@@ -49,6 +49,7 @@ from studio.saved_sessions import (
     session_path,
 )
 from studio.spec import ModelSpec
+from studio.threads import fit_threads
 
 Progress = Callable[[str, int, int], None]
 """``progress(stage, done, total)``: called as long work advances."""
@@ -206,6 +207,7 @@ class Workspace:
         )
         return prim, tips
 
+    @fit_threads()  # one BLAS thread: faster, the same result (studio.threads)
     def explore(
         self,
         spec: ModelSpec,
@@ -225,6 +227,7 @@ class Workspace:
         self.library, restarted = self.library.with_primitives(primitives)
         return restarted
 
+    @fit_threads()  # one BLAS thread: faster, the same result (studio.threads)
     def fit(
         self,
         spec: ModelSpec,
@@ -237,6 +240,7 @@ class Workspace:
         restarted = self.add_to_library(found.primitive)
         return FitResult(found.primitive, found.recording_ids, found.tips, True, restarted)
 
+    @fit_threads()  # one BLAS thread: faster, the same result (studio.threads)
     def fit_all(self, spec: ModelSpec, progress: Progress | None = None) -> GraspLibrary:
         """One primitive per grasp label of the dataset, as the new library."""
         labels = self.labels
@@ -267,6 +271,7 @@ class Workspace:
             )
         return self._fit_ids(prim.label, [by_hash[h] for h in rest], prim.spec)[0]
 
+    @fit_threads()  # one BLAS thread: faster, the same result (studio.threads)
     def classify(
         self,
         targets: Sequence[str | Recording],
@@ -322,6 +327,7 @@ class Workspace:
             for name, rec, rk in zip(shown, recs, rankings, strict=True)
         ]
 
+    @fit_threads()  # one BLAS thread: faster, the same result (studio.threads)
     def evaluate(
         self,
         spec: ModelSpec,

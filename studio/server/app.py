@@ -5,6 +5,9 @@ Error contract: every error is JSON ``{"error": message, ...}``.
 - :class:`~studio.errors.StudioError` (bad file, bad parameter...): 400;
   :class:`~studio.server.errors.NotFoundError`: 404 with ``valid`` (the known ids/labels);
   :class:`~studio.server.errors.UploadTooLargeError`: 413.
+- :class:`~studio.server.state.ServerBusyError` (the fit pool and its queue are full) and
+  :class:`~studio.server.state.WorkCancelled` (the server stops): 503 with ``Retry-After``.
+- a request body that does not arrive within ``body_timeout`` seconds: 408.
 - request validation (pydantic): 422, the message names the field(s).
 - HTTP errors of the framework (unknown route, wrong method): their status.
 - anything else is a bug: logged with its traceback and answered 500 with the exception's
@@ -13,9 +16,12 @@ Error contract: every error is JSON ``{"error": message, ...}``.
 
 from __future__ import annotations
 
+import asyncio
+import json
 import logging
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -28,10 +34,18 @@ from studio.primitives import GraspLibrary
 from studio.saved_sessions import DatasetMismatchError, SessionExistsError
 from studio.server.errors import NotFoundError, UploadTooLargeError
 from studio.server.security import AccessMiddleware, AccessPolicy
-from studio.server.state import StudioState
+from studio.server.state import (
+    DEFAULT_MAX_WORK,
+    DEFAULT_QUEUE,
+    ServerBusyError,
+    StudioState,
+    WorkCancelled,
+)
 from studio.server.uploads import BodyLimitMiddleware
 
 DEFAULT_MAX_UPLOAD_BYTES = 20 * 2**20
+DEFAULT_BODY_TIMEOUT = 60.0
+"""Seconds a request body may take to arrive, whole (408 beyond)."""
 log = logging.getLogger("studio.server")
 
 Extension = Callable[[FastAPI, StudioState], None]
@@ -49,7 +63,87 @@ def _validation_message(exc: RequestValidationError) -> str:
     return "invalid request: " + "; ".join(items)
 
 
+class _BodyLate(Exception):
+    """Raised inside the app's ``receive`` when the body's deadline has passed."""
+
+
+def _late_response(seconds: float) -> list[dict[str, Any]]:
+    body = json.dumps(
+        {"error": f"the request body did not arrive within {seconds:g} s; send it faster"}
+    ).encode()
+    headers = [
+        (b"content-type", b"application/json"),
+        (b"content-length", str(len(body)).encode()),
+        (b"connection", b"close"),
+    ]
+    return [
+        {"type": "http.response.start", "status": 408, "headers": headers},
+        {"type": "http.response.body", "body": body},
+    ]
+
+
+class BodyDeadlineMiddleware:
+    """Pure ASGI middleware: a request body must arrive whole within ``seconds`` of the
+    request's start, else 408 (a slow-body client cannot hold a worker or the connection).
+
+    Args:
+        app: the wrapped ASGI app.
+        seconds: the deadline [s].
+    """
+
+    def __init__(self, app: Any, seconds: float) -> None:
+        self.app = app
+        self.seconds = float(seconds)
+
+    async def __call__(self, scope: dict[str, Any], receive: Any, send: Any) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + self.seconds
+        state = {"done": False, "late": False, "started": False}
+
+        async def timed_receive() -> dict[str, Any]:
+            if state["done"]:
+                return await receive()
+            try:
+                message = await asyncio.wait_for(receive(), max(0.0, deadline - loop.time()))
+            except TimeoutError:
+                state["late"] = True
+                raise _BodyLate() from None
+            if message["type"] != "http.request" or not message.get("more_body", False):
+                state["done"] = True
+            return message
+
+        async def guarded_send(message: dict[str, Any]) -> None:
+            if state["late"]:
+                return  # whatever the app made of the cut-off body is replaced by the 408
+            state["started"] = True
+            await send(message)
+
+        try:
+            await self.app(scope, timed_receive, guarded_send)
+        except Exception:
+            if not state["late"]:
+                raise
+        if state["late"] and not state["started"]:
+            for message in _late_response(self.seconds):
+                await send(message)
+
+
 def _install_handlers(app: FastAPI) -> None:
+    @app.exception_handler(ServerBusyError)
+    async def busy(_request: Request, exc: ServerBusyError) -> JSONResponse:
+        return JSONResponse(
+            {"error": str(exc), "retry_after_s": exc.retry_after},
+            status_code=503,
+            headers={"retry-after": str(exc.retry_after)},
+        )
+
+    @app.exception_handler(WorkCancelled)
+    async def cancelled(_request: Request, exc: WorkCancelled) -> JSONResponse:
+        return JSONResponse({"error": str(exc)}, status_code=503, headers={"retry-after": "1"})
+
     @app.exception_handler(NotFoundError)
     async def not_found(_request: Request, exc: NotFoundError) -> JSONResponse:
         return JSONResponse(
@@ -102,6 +196,11 @@ def create_app(
     extensions: Sequence[Extension] = (),
     sessions_dir: Path | None = None,
     access: AccessPolicy | None = None,
+    workers: int | None = None,
+    queue: int = DEFAULT_QUEUE,
+    cache_bytes: int | None = None,
+    max_work: int = DEFAULT_MAX_WORK,
+    body_timeout: float = DEFAULT_BODY_TIMEOUT,
 ) -> FastAPI:
     """Build the studio's web app on a dataset folder.
 
@@ -117,6 +216,12 @@ def create_app(
         access: trusted hosts, same-origin writes and the token
             (:mod:`studio.server.security`); ``studio serve`` always gives one. None: no
             such checks (an app embedded in tests or behind a proxy of its own).
+        workers: fits (fit, fit/all, classify, replay, library import) run at once (None:
+            the machine's cores); queue: how many more may wait (503 beyond).
+        cache_bytes: memory for the dataset's derived arrays (None: 256 MiB; LRU).
+        max_work: the largest fit accepted, demonstrations x n_steps x c x max_iter (400
+            beyond, naming the parameters to lower).
+        body_timeout: seconds a request body may take to arrive (408 beyond).
 
     Raises:
         FormatError: ``data_dir`` is not a folder.
@@ -129,7 +234,10 @@ def create_app(
     )
     from studio.server.routes_static import install_page
 
-    state = StudioState(Path(data_dir), max_upload_bytes, library, sessions_dir)
+    state = StudioState(
+        Path(data_dir), max_upload_bytes, library, sessions_dir, workers, queue, cache_bytes
+    )
+    state.max_work = int(max_work)
     app = FastAPI(
         title="Grasp Studio",
         version=__version__,
@@ -142,6 +250,8 @@ def create_app(
         app.include_router(module.router)
     install_page(app)
     app.add_middleware(BodyLimitMiddleware, limit=state.max_upload_bytes)
+    app.add_middleware(BodyDeadlineMiddleware, seconds=body_timeout)
+    app.router.add_event_handler("shutdown", state.pool.close)
     if access is not None:  # outermost: a refused request is never read
         app.add_middleware(AccessMiddleware, policy=access)
         state.access = access

@@ -7,20 +7,23 @@ from pathlib import Path
 from typing import Annotated
 
 import numpy as np
-from fastapi import APIRouter, File, Form, UploadFile
+from fastapi import APIRouter, File, Form, Request, UploadFile
 from starlette.datastructures import UploadFile as StarletteUpload
 
 from studio.errors import ParameterError
 from studio.hand.joints import JOINT_NAMES
 from studio.server.deps import Session, State
 from studio.server.ingest import ImportRequest, read_upload
+from studio.server.routes_models import check_work
 from studio.server.schemas import (
     ClassifyResponse,
     Features,
     Norm,
     ReplayRequest,
     ReplayResponse,
+    error_responses,
 )
+from studio.server.state import Job, StudioState
 
 router = APIRouter(tags=["actions"])
 
@@ -29,8 +32,10 @@ router = APIRouter(tags=["actions"])
     "/api/classify",
     response_model=list[ClassifyResponse],
     summary="rank every grasp model for a stored recording or an uploaded file",
+    responses=error_responses(400, 404, 408, 413, 422, 503),
 )
-def classify(
+async def classify(
+    request: Request,
     state: State,
     session: Session,
     recording_id: Annotated[str | None, Form(description="a stored recording")] = None,
@@ -58,35 +63,55 @@ def classify(
         str, Form(max_length=2000, description="merged classes 'a,b;c,d' or 'paper'")
     ] = "",
 ) -> list[ClassifyResponse]:
-    """One result per recording (an uploaded NinaPro file may hold several), best model first."""
-    ws = state.workspace(session)
+    """One result per recording (an uploaded NinaPro file may hold several), best model first.
+
+    Reading an upload and ranking (held-out refits included) run in the fit pool.
+    """
     upload = file if isinstance(file, StarletteUpload) and file.filename else None
     if (recording_id is None) == (upload is None):
         raise ParameterError(
             "give exactly one of recording_id (a stored recording) or file (an upload)"
         )
-    if upload is None:
-        assert recording_id is not None
-        results = ws.classify([recording_id], in_sample, norm, features, merge)
-    else:
-        req = ImportRequest(file=upload, format=format, sensor_map=sensor_map)
-        with tempfile.TemporaryDirectory(prefix="studio-classify-") as work:
-            recs = read_upload(req, Path(work), state.max_upload_bytes)
-        names = [
-            f"{upload.filename}#{k}" if len(recs) > 1 else str(upload.filename)
-            for k in range(len(recs))
-        ]
-        results = ws.classify(recs, in_sample, norm, features, merge, names=names)
-    return [ClassifyResponse(**r.to_dict()) for r in results]
+    lib = state.sessions.get(session)
+    if not in_sample and lib.labels:  # a held-out answer refits a model without the recording
+        most = max(int(p.n_demos_) for p in lib.primitives.values())
+        check_work(state, lib.spec, most, "classify (the held-out refit)")
+
+    def work(job: Job) -> list[ClassifyResponse]:
+        ws = state.workspace(session)
+        if upload is None:
+            assert recording_id is not None
+            results = ws.classify([recording_id], in_sample, norm, features, merge)
+        else:
+            req = ImportRequest(file=upload, format=format, sensor_map=sensor_map)
+            with tempfile.TemporaryDirectory(prefix="studio-classify-") as folder:
+                recs = read_upload(req, Path(folder), state.max_upload_bytes)
+            job.check()
+            names = [
+                f"{upload.filename}#{k}" if len(recs) > 1 else str(upload.filename)
+                for k in range(len(recs))
+            ]
+            results = ws.classify(recs, in_sample, norm, features, merge, names=names)
+        return [ClassifyResponse(**r.to_dict()) for r in results]
+
+    return await state.run(request, work)
 
 
 @router.post(
     "/api/replay",
     response_model=ReplayResponse,
     summary="play a grasp primitive on the simulated hand",
+    responses=error_responses(400, 404, 408, 413, 422, 503),
 )
-def replay(req: ReplayRequest, state: State, session: Session) -> ReplayResponse:
-    """TS fingertip targets at the speed factor, TS inverse kinematics, MuJoCo until contact."""
+async def replay(
+    req: ReplayRequest, request: Request, state: State, session: Session
+) -> ReplayResponse:
+    """TS fingertip targets at the speed factor, TS inverse kinematics, MuJoCo until contact
+    (in the fit pool)."""
+    return await state.run(request, lambda job: _replay(req, state, session))
+
+
+def _replay(req: ReplayRequest, state: StudioState, session: str) -> ReplayResponse:
     ws = state.workspace(session)
     result = ws.replay(req.grasp, req.speed, req.reverse, req.object, simulate=req.simulate)
     state.events.publish("replayed", session=session, grasp=req.grasp)

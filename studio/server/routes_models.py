@@ -12,10 +12,10 @@ import time
 from typing import Annotated, Any
 
 import numpy as np
-from fastapi import APIRouter, File, Query, UploadFile
+from fastapi import APIRouter, File, Query, Request, UploadFile
 from fastapi.responses import JSONResponse, Response
 
-from studio.errors import FormatError
+from studio.errors import FormatError, ParameterError
 from studio.hand.joints import FINGERS
 from studio.primitives import GraspLibrary, GraspPrimitive
 from studio.primitives.library import check_usable, parse_json
@@ -31,10 +31,46 @@ from studio.server.schemas import (
     LibraryState,
     ModelList,
     PlotData,
+    error_responses,
 )
+from studio.server.state import Job, StudioState
 from studio.server.uploads import upload_name
+from studio.spec import ModelSpec
+from studio.workspace import Workspace
 
 router = APIRouter(tags=["models"])
+
+FIT_ERRORS = error_responses(400, 404, 408, 413, 422, 503)
+READ_ERRORS = error_responses(400, 404, 422)
+
+
+def method_weight(spec: ModelSpec) -> float:
+    """Relative cost of the clustering method per demonstration x step x cluster x iteration.
+
+    Measured on the demo data (one grasp, per-demonstration centres included): fce and fcm
+    about 0.1-0.7 us per unit, gk 0.9-2 us per unit times c/10 (its per-cluster covariances
+    make it grow with c squared).
+    """
+    return spec.n_clusters / 10 if spec.method == "gk" else 0.5
+
+
+def estimated_work(spec: ModelSpec, n_demos: int) -> int:
+    """A fit's worst-case work: demonstrations x n_steps x c x max_iter x the method's weight."""
+    units = n_demos * spec.n_steps * spec.n_clusters * spec.max_iter
+    return int(units * method_weight(spec))
+
+
+def check_work(state: StudioState, spec: ModelSpec, n_demos: int, what: str) -> None:
+    """ParameterError (400) when a fit's estimated work is over the server's limit."""
+    work = estimated_work(spec, n_demos)
+    if work > state.max_work:
+        raise ParameterError(
+            f"{what}: the estimated work {work:,} ({n_demos} demonstrations x n_steps "
+            f"{spec.n_steps} x c {spec.n_clusters} x max_iter {spec.max_iter} x "
+            f"{method_weight(spec):g} for {spec.method}) is over this server's limit of "
+            f"{state.max_work:,}; lower n_steps, c or max_iter, or fit fewer recordings "
+            "(studio serve --max-work raises the limit)"
+        )
 
 
 PLOT_DECIMALS = 7
@@ -75,11 +111,20 @@ def library_state(lib: GraspLibrary) -> LibraryState:
     "/api/fit",
     response_model=FitResponse,
     summary="fit a grasp primitive to look at, or (add_to_library) into the session's library",
+    responses=FIT_ERRORS,
 )
-def fit(req: FitRequest, state: State, session: Session) -> Response:
+async def fit(req: FitRequest, request: Request, state: State, session: Session) -> Response:
+    """Runs in the fit pool (503 when it is full); cancelled when the client leaves."""
+    spec = req.spec()
+    _, ids = Workspace(state.store).demonstrations(req.label, req.recording_ids)
+    check_work(state, spec, len(ids), "fit")
+    return await state.run(request, lambda job: _fit(req, spec, state, session, job))
+
+
+def _fit(req: FitRequest, spec: ModelSpec, state: StudioState, session: str, job: Job) -> Response:
+    job.check()
     ws = state.workspace(session)
     lazy = not req.include_joints
-    spec = req.spec()
     if req.add_to_library:
         result = ws.fit(spec, req.label, req.recording_ids, lazy_joints=lazy)
         state.commit(session, ws)
@@ -110,18 +155,28 @@ def fit(req: FitRequest, state: State, session: Session) -> Response:
     "/api/fit/all",
     response_model=FitAllResponse,
     summary="fit one grasp primitive per grasp label of the dataset, as the session's library",
+    responses=FIT_ERRORS,
 )
-def fit_all(req: FitAllRequest, state: State, session: Session) -> FitAllResponse:
-    ws = state.workspace(session)
-    start = time.perf_counter()
-    lib = ws.fit_all(req.spec())
-    seconds = time.perf_counter() - start
-    state.commit(session, ws)
-    for label in lib.labels:
-        state.events.publish("model_fitted", session=session, grasp=label)
-    return FitAllResponse(
-        library=library_state(lib), fitted=len(lib.labels), seconds=round(seconds, 4)
-    )
+async def fit_all(
+    req: FitAllRequest, request: Request, state: State, session: Session
+) -> FitAllResponse:
+    """Runs in the fit pool; a client that leaves stops it at the next grasp."""
+    spec = req.spec()
+    check_work(state, spec, len(state.store.ids()), "fit/all")
+
+    def work(job: Job) -> FitAllResponse:
+        ws = state.workspace(session)
+        start = time.perf_counter()
+        lib = ws.fit_all(spec, progress=job.check)
+        seconds = time.perf_counter() - start
+        state.commit(session, ws)
+        for label in lib.labels:
+            state.events.publish("model_fitted", session=session, grasp=label)
+        return FitAllResponse(
+            library=library_state(lib), fitted=len(lib.labels), seconds=round(seconds, 4)
+        )
+
+    return await state.run(request, work)
 
 
 def primitive_of(lib: GraspLibrary, grasp: str) -> GraspPrimitive:
@@ -131,7 +186,12 @@ def primitive_of(lib: GraspLibrary, grasp: str) -> GraspPrimitive:
     return lib.primitives[grasp]
 
 
-@router.get("/api/models", response_model=ModelList, summary="the session's grasp models")
+@router.get(
+    "/api/models",
+    response_model=ModelList,
+    summary="the session's grasp models",
+    responses=error_responses(400),
+)
 def list_models(state: State, session: Session) -> ModelList:
     lib = state.sessions.get(session)
     return ModelList(
@@ -139,7 +199,11 @@ def list_models(state: State, session: Session) -> ModelList:
     )
 
 
-@router.get("/api/models/export", summary="the session's whole library (GraspLibrary JSON)")
+@router.get(
+    "/api/models/export",
+    summary="the session's whole library (GraspLibrary JSON)",
+    responses=error_responses(400),
+)
 def export_models(state: State, session: Session) -> JSONResponse:
     lib = state.sessions.get(session)
     return JSONResponse(
@@ -151,14 +215,30 @@ def export_models(state: State, session: Session) -> JSONResponse:
     "/api/models/import",
     response_model=ModelList,
     summary="replace the session's library by an uploaded one",
+    responses=FIT_ERRORS,
 )
-def import_models(
+async def import_models(
+    request: Request,
     state: State,
     session: Session,
     file: Annotated[
         UploadFile, File(description="a library JSON written by export or 'studio fit'")
     ],
 ) -> ModelList:
+    """The library is read and checked (every model evaluated once) in the fit pool."""
+
+    def work(job: Job) -> ModelList:
+        lib = _read_library(state, file)
+        job.check()
+        state.sessions.set(session, lib)
+        state.events.publish("library_imported", session=session, grasps=lib.labels)
+        return list_models(state, session)
+
+    return await state.run(request, work)
+
+
+def _read_library(state: StudioState, file: UploadFile) -> GraspLibrary:
+    """The uploaded library, parsed and checked (FormatError naming the file)."""
     name = upload_name(file, "library.json")
     data = file.file.read(state.max_upload_bytes + 1)
     if len(data) > state.max_upload_bytes:
@@ -169,15 +249,14 @@ def import_models(
         raise FormatError(f"{name}: not UTF-8 text ({exc})") from None
     lib = GraspLibrary.from_dict(parse_json(text, name), source=name)
     check_usable(lib, name)
-    state.sessions.set(session, lib)
-    state.events.publish("library_imported", session=session, grasps=lib.labels)
-    return list_models(state, session)
+    return lib
 
 
 @router.get(
     "/api/models/{grasp}/joints",
     response_model=JointTrajectory,
     summary="a grasp model's joint angles on a grid (for the 3D hand)",
+    responses=READ_ERRORS,
 )
 def model_joints(
     grasp: str,
@@ -198,7 +277,11 @@ def model_joints(
     )
 
 
-@router.get("/api/models/{grasp}", summary="one grasp model: summary and centre matrix")
+@router.get(
+    "/api/models/{grasp}",
+    summary="one grasp model: summary and centre matrix",
+    responses=READ_ERRORS,
+)
 def get_model(grasp: str, state: State, session: Session) -> dict[str, Any]:
     prim = primitive_of(state.sessions.get(session), grasp)
     return {

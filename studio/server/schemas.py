@@ -262,3 +262,31 @@ class ReplayResponse(BaseModel):
     t: list[float] = Field(description="times [s], (m,)")
     q: list[list[float]] = Field(description="joint angles [rad], (m, 20)")
     joint_names: list[str]
+
+
+class ErrorBody(BaseModel):
+    """Every error answer: ``{"error": message}``, some with more fields (``valid``...)."""
+
+    model_config = ConfigDict(extra="allow")
+
+    error: str = Field(description="what was wrong, for a person")
+
+
+_ERROR_MEANING = {
+    400: "bad input: a bad file, parameter, session id or name; or work over the limit",
+    401: "a token is required (studio serve listening beyond this machine)",
+    403: "a cross-site write refused",
+    404: "an unknown recording, grasp or session (``valid`` lists a few known ones)",
+    408: "the request body did not arrive in time",
+    409: "a conflict: a saved session of that name, of another owner or another dataset",
+    413: "the request body or an uploaded file is over the upload limit",
+    422: "a request field is invalid (the message names it)",
+    503: "the server is busy (see Retry-After) or stopping; the work was not done",
+}
+
+
+def error_responses(*codes: int) -> dict[int | str, dict[str, Any]]:
+    """``responses=`` for a route: the error statuses it returns, with the error model."""
+    return {
+        code: {"model": ErrorBody, "description": _ERROR_MEANING[code]} for code in sorted(codes)
+    }

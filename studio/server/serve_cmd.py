@@ -9,8 +9,16 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 from studio.errors import ParameterError
+
+GRACEFUL_SHUTDOWN_S = 1
+"""Seconds a stopping server (SIGTERM, Ctrl-C) waits for requests in flight; running fits
+are cancelled and their daemon threads never hold the process."""
+KEEP_ALIVE_S = 5
+MAX_HEADER_BYTES = 64 * 1024
+"""Largest request line plus headers (h11's incomplete-event limit)."""
 
 
 def add_parser(sub) -> None:
@@ -73,6 +81,53 @@ def add_parser(sub) -> None:
         "--max-upload-mb", type=float, default=20.0, help="largest upload [MiB] (default 20)"
     )
     p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="fits (fit, fit/all, classify, replay, library import) run at once (default: "
+        "the machine's cores)",
+    )
+    p.add_argument(
+        "--queue",
+        type=int,
+        default=8,
+        help="fits that may wait for a worker; one more is answered 503 with Retry-After "
+        "(default 8)",
+    )
+    p.add_argument(
+        "--max-work",
+        type=int,
+        default=None,
+        help="largest fit accepted: demonstrations x n_steps x c x max_iter x 0.5 (fce, fcm) "
+        "or x c/10 (gk); default 12,000,000, about 20 s on 2 cores; a larger fit is refused "
+        "with 400 naming the parameters to lower",
+    )
+    p.add_argument(
+        "--cache-mb",
+        type=float,
+        default=256.0,
+        help="memory for the dataset's derived arrays [MiB] (default 256; least recently "
+        "used dropped first)",
+    )
+    p.add_argument(
+        "--header-timeout",
+        type=float,
+        default=10.0,
+        help="seconds a client may take to send a request's headers (default 10)",
+    )
+    p.add_argument(
+        "--body-timeout",
+        type=float,
+        default=60.0,
+        help="seconds a request body (an upload) may take to arrive (default 60; 408 beyond)",
+    )
+    p.add_argument(
+        "--max-connections",
+        type=int,
+        default=100,
+        help="connections and requests at once; more are answered 503 (default 100)",
+    )
+    p.add_argument(
         "--viser-port",
         type=int,
         default=8080,
@@ -105,11 +160,60 @@ def extensions_from(args: argparse.Namespace) -> list:
     ]
 
 
+def header_timeout_protocol(seconds: float) -> type:
+    """uvicorn's h11 protocol, closing a connection whose request headers are not complete
+    ``seconds`` after it opened or after its previous response (uvicorn itself bounds only
+    idle keep-alive time, so a client sending headers a byte at a time held it for ever)."""
+    from uvicorn.protocols.http.h11_impl import H11Protocol
+
+    class HeaderTimeoutProtocol(H11Protocol):
+        def connection_made(self, transport: Any) -> None:  # type: ignore[override]
+            super().connection_made(transport)
+            self._header_timer = self.loop.call_later(seconds, self._headers_late)
+
+        def on_response_complete(self) -> None:
+            super().on_response_complete()
+            self._header_timer.cancel()
+            self._header_timer = self.loop.call_later(seconds, self._headers_late)
+
+        def connection_lost(self, exc: Exception | None) -> None:
+            self._header_timer.cancel()
+            super().connection_lost(exc)
+
+        def _headers_late(self) -> None:
+            waiting = self.cycle is None or self.cycle.response_complete
+            if waiting and not self.transport.is_closing():
+                self.transport.close()
+
+    return HeaderTimeoutProtocol
+
+
+def _check_limits(args: argparse.Namespace) -> None:
+    """ParameterError naming the option when a limit is out of range."""
+    positive = {
+        "--max-upload-mb": args.max_upload_mb,
+        "--cache-mb": args.cache_mb,
+        "--header-timeout": args.header_timeout,
+        "--body-timeout": args.body_timeout,
+        "--max-connections": args.max_connections,
+    }
+    if args.workers is not None:
+        positive["--workers"] = args.workers
+    if args.max_work is not None:
+        positive["--max-work"] = args.max_work
+    for option, value in positive.items():
+        if not value > 0:
+            raise ParameterError(f"{option} must be > 0, got {value}")
+    if args.queue < 0:
+        raise ParameterError(f"--queue must be >= 0, got {args.queue}")
+
+
 def run(args: argparse.Namespace) -> int:
     import uvicorn
 
     from studio.primitives import GraspLibrary
     from studio.server.app import create_app
+    from studio.server.state import DEFAULT_MAX_WORK
 
     if not 0 < args.port < 65536:
         raise ParameterError(f"--port must be within 1..65535, got {args.port}")
@@ -120,8 +224,7 @@ def run(args: argparse.Namespace) -> int:
             f"--port and --viser-port are both {args.port}: the page and the 3D viewer need "
             "two ports (or pass --no-viewer)"
         )
-    if not args.max_upload_mb > 0:
-        raise ParameterError(f"--max-upload-mb must be > 0, got {args.max_upload_mb}")
+    _check_limits(args)
     if args.session is None and not Path(args.data).is_dir():
         raise ParameterError(
             f"{args.data}: no such dataset folder here; generate the demo data with "
@@ -148,6 +251,11 @@ def run(args: argparse.Namespace) -> int:
         extensions_from(args),
         sessions_dir=sessions_dir,
         access=access,
+        workers=args.workers,
+        queue=args.queue,
+        cache_bytes=int(args.cache_mb * 2**20),
+        max_work=args.max_work or DEFAULT_MAX_WORK,
+        body_timeout=args.body_timeout,
     )
     store = app.state.studio.store
     host = f"[{args.host}]" if ":" in args.host else args.host
@@ -167,7 +275,17 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(f"studio: 3D viewer on http://{host}:{viewer.port}/ (viser)", flush=True)
     try:
-        uvicorn.run(app, host=args.host, port=args.port, log_level="warning")
+        uvicorn.run(
+            app,
+            host=args.host,
+            port=args.port,
+            log_level="warning",
+            http=header_timeout_protocol(args.header_timeout),
+            timeout_keep_alive=KEEP_ALIVE_S,
+            timeout_graceful_shutdown=GRACEFUL_SHUTDOWN_S,
+            limit_concurrency=args.max_connections,
+            h11_max_incomplete_event_size=MAX_HEADER_BYTES,
+        )
     finally:
         if viewer is not None:
             viewer.stop()  # also stopped by the app's shutdown hook; stop() is idempotent

@@ -1,0 +1,93 @@
+"""BLAS threads during fits: one, unless asked otherwise.
+
+The fits multiply small matrices (a few hundred rows by a few columns) many times; a
+multi-threaded BLAS spends more on waking and synchronising its threads than on the
+arithmetic, and several fits side by side (the server's worker pool) then fight over the
+cores. Measured in ``benchmarks/bench_blas_threads.py``: one BLAS thread is several times
+faster and gives the same result. :func:`fit_threads` caps the BLAS pools for the duration
+of a fit (``threadpoolctl``); ``STUDIO_BLAS_THREADS=N`` sets another cap (``0``: no cap,
+the library's default).
+
+The cap is process-wide while it is held (BLAS pools are global), so nested and concurrent
+holders are counted and the previous limits come back when the last one leaves.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Any
+
+from studio.errors import ParameterError
+
+ENV_VAR = "STUDIO_BLAS_THREADS"
+DEFAULT_BLAS_THREADS = 1
+
+_lock = threading.Lock()
+_holders = 0
+_limiter: Any = None
+_controller: Any = None
+
+
+def _blas_controller() -> Any:
+    """threadpoolctl's view of the loaded BLAS libraries, made once (finding them costs
+    about 0.6 ms, as much as a tenth of a slider refit)."""
+    global _controller
+    if _controller is None:
+        import numpy  # noqa: F401 - the BLAS libraries the fits use are loaded by now
+        import scipy.linalg  # noqa: F401
+        from threadpoolctl import ThreadpoolController  # type: ignore[import-untyped]
+
+        _controller = ThreadpoolController()
+    return _controller
+
+
+def blas_threads() -> int:
+    """The cap fits run with: ``STUDIO_BLAS_THREADS`` (0 = no cap), else 1.
+
+    Raises:
+        ParameterError: the variable is not a whole number >= 0.
+    """
+    raw = os.environ.get(ENV_VAR, "").strip()
+    if not raw:
+        return DEFAULT_BLAS_THREADS
+    if not raw.isdigit():
+        raise ParameterError(f"{ENV_VAR} must be a whole number >= 0 (0: no cap), got {raw!r}")
+    return int(raw)
+
+
+def _enter(limit: int) -> None:
+    global _holders, _limiter
+    with _lock:
+        if _holders == 0:
+            _limiter = _blas_controller().limit(limits=limit, user_api="blas")
+        _holders += 1
+
+
+def _leave() -> None:
+    global _holders, _limiter
+    with _lock:
+        _holders -= 1
+        if _holders == 0 and _limiter is not None:
+            _limiter.restore_original_limits()
+            _limiter = None
+
+
+@contextmanager
+def fit_threads(limit: int | None = None) -> Iterator[None]:
+    """Run the body with the BLAS thread pools capped (see the module docstring).
+
+    Args:
+        limit: threads per BLAS pool (None: :func:`blas_threads`; 0: leave them alone).
+    """
+    limit = blas_threads() if limit is None else int(limit)
+    if limit <= 0:
+        yield
+        return
+    _enter(limit)
+    try:
+        yield
+    finally:
+        _leave()
