@@ -243,8 +243,39 @@ def test_hmm_keeps_the_last_valid_iterate_when_em_degenerates(failure, recording
         return self
 
     monkeypatch.setattr(GaussianHMM, "fit", second_iteration_fails)
+    monkeypatch.setattr(HMMClassifier, "_vectorised", False)  # the hmmlearn path
     model = HMMClassifier().fit(recordings)
     assert model.em_iterations_ == {"a": 1, "b": 1, "c": 1}
+    assert np.isfinite(model.log_likelihoods(recordings)).all()
+    assert model.score(recordings) >= 0.95
+
+
+@pytest.mark.parametrize("failure", ["nan", "not positive", "log space"])
+def test_vectorised_hmm_keeps_the_last_valid_iterate(failure, recordings, monkeypatch):
+    from studio.recognition.baselines import diag_hmm
+
+    real_step, calls = diag_hmm._em_step, []
+    real_scaled = diag_hmm._posteriors_scaled
+
+    def second_iteration_fails(p, x, w):
+        calls.append(1)
+        new, ll = real_step(p, x, w)
+        if len(calls) == 2 and failure == "nan":
+            new.means[1] = np.nan  # label "b" only
+        elif len(calls) == 2 and failure == "not positive":
+            new.covars[1] = -np.abs(new.covars[1])
+        return new, ll
+
+    monkeypatch.setattr(diag_hmm, "_em_step", second_iteration_fails)
+    if failure == "log space":  # an underflowing scale factor: the log recursion instead
+        monkeypatch.setattr(diag_hmm, "_posteriors_scaled", lambda *a: None)
+    model = HMMClassifier().fit(recordings)
+    if failure == "log space":
+        monkeypatch.setattr(diag_hmm, "_posteriors_scaled", real_scaled)
+        reference = HMMClassifier().fit(recordings)
+        assert model.em_iterations_ == reference.em_iterations_
+    else:
+        assert model.em_iterations_["b"] == 1 and model.em_iterations_["a"] > 1
     assert np.isfinite(model.log_likelihoods(recordings)).all()
     assert model.score(recordings) >= 0.95
 
@@ -255,3 +286,26 @@ def test_hmm_other_covariance_types_fit_and_recognise(covariance_type, recording
     test = [r for r in recordings if r.subject == "s2"]
     model = HMMClassifier(covariance_type=covariance_type, n_iter=5).fit(train)
     assert model.score(test) >= 0.9
+
+
+def test_vectorised_hmm_and_parallel_folds_keep_the_predictions(recordings, monkeypatch):
+    """The vectorised diagonal Baum-Welch and forked folds give hmmlearn's serial answer."""
+    subset = recordings[::2]
+    monkeypatch.setattr(HMMClassifier, "_vectorised", False)
+    before = cross_validate(HMMClassifier(n_iter=8), subset, "loo", jobs=1)
+    monkeypatch.setattr(HMMClassifier, "_vectorised", True)
+    after = cross_validate(HMMClassifier(n_iter=8), subset, "loo", jobs=2)
+    assert after.predicted == before.predicted
+    slow = HMMClassifier(n_iter=8)
+    slow._vectorised = False
+    slow.fit(subset[1:])
+    fast = HMMClassifier(n_iter=8).fit(subset[1:])
+    assert fast.em_iterations_ == slow.em_iterations_
+    for label, model in fast.models_.items():
+        np.testing.assert_allclose(model.means_, slow.models_[label].means_, atol=1e-9)
+        np.testing.assert_allclose(model.transmat_, slow.models_[label].transmat_, atol=1e-9)
+    np.testing.assert_allclose(
+        fast.log_likelihoods(subset[:3]), slow.log_likelihoods(subset[:3]), rtol=1e-9
+    )
+    dtw = [cross_validate(DTWNearestNeighbour(), subset, "loo", jobs=j).predicted for j in (1, 2)]
+    assert dtw[0] == dtw[1]

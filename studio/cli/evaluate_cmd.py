@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
+import time
 from pathlib import Path
 
 from studio.cli.output import check_image_path, print_json, print_table, progress_bar
@@ -42,6 +44,26 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
+class StageLines:
+    """One line on stderr as each evaluation stage starts and ends (for logs and CI, where
+    standard error is not a terminal and no progress bar is drawn)."""
+
+    def __init__(self, enabled: bool) -> None:
+        self.enabled = enabled
+        self.started: dict[str, float] = {}
+
+    def __call__(self, stage: str, done: int, total: int) -> None:
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if stage not in self.started:
+            self.started[stage] = now
+            print(f"evaluate: {stage} started ({total} folds)", file=sys.stderr, flush=True)
+        if done == total:
+            took = now - self.started[stage]
+            print(f"evaluate: {stage} done in {took:.1f} s", file=sys.stderr, flush=True)
+
+
 def run(args: argparse.Namespace) -> int:
     from studio.atomic import atomic_write_text
     from studio.cli.output import open_workspace
@@ -54,8 +76,10 @@ def run(args: argparse.Namespace) -> int:
     recs = list(ws.recordings.values())
     quiet = args.json_out is not None and str(args.json_out) == "-"
     with progress_bar(1, "held-out recognition", enabled=not quiet) as bar:
+        lines = StageLines(enabled=not quiet and bar.disable)
 
         def progress(stage: str, done: int, total: int) -> None:
+            lines(stage, done, total)
             bar.set_postfix_str(stage)
             if stage == "ts":
                 bar.total = total

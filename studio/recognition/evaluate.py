@@ -19,6 +19,8 @@ BASELINES = ("hmm", "dtw")
 dynamic time warping (both on joint angles)."""
 
 Progress = Callable[[str, int, int], None]
+"""``progress(stage, done, total)``: the TS stage per split (``"ts"``, fold i of n), every
+baseline once when it starts (``done = 0``) and once when it ends (``done = total``)."""
 
 
 @dataclass(frozen=True)
@@ -71,11 +73,13 @@ def evaluate_recordings(
     merge: str = "",
     progress: Progress | None = None,
     names: Sequence[str] | None = None,
+    jobs: int | None = None,
 ) -> EvaluationReport:
     """Every recording recognised by models fitted without it, TS and baselines alike.
 
     ``names`` (e.g. dataset ids) name the recordings in the error when the same content
-    would be on both sides of a split."""
+    would be on both sides of a split. ``jobs``: worker processes for the baselines' folds
+    (None: one per core; the predictions do not depend on it)."""
     from studio.recognition.baselines import DTWNearestNeighbour, HMMClassifier, cross_validate
     from studio.recognition.ts_evaluation import ts_held_out_predictions
 
@@ -88,6 +92,8 @@ def evaluate_recordings(
     check_disjoint(recs, splits, names)  # before any work, with the names a user knows
     merger = ClassMerger(parse_groups(merge), sorted(set(labels)))
     start = time.perf_counter()
+    if progress is not None:
+        progress("ts", 0, len(splits))
     predicted = ts_held_out_predictions(
         recs,
         spec.model_params(),
@@ -102,12 +108,14 @@ def evaluate_recordings(
     )
     results = [merged_result("ts", labels, predicted, merger, time.perf_counter() - start)]
     factories = {"hmm": HMMClassifier, "dtw": DTWNearestNeighbour}
-    for k, name in enumerate(baseline_names):
+    for name in baseline_names:
+        if progress is not None:
+            progress(name, 0, len(splits))
         start = time.perf_counter()
-        cv = cross_validate(factories[name](), recs, scheme, folds, seed)
+        cv = cross_validate(factories[name](), recs, scheme, folds, seed, jobs=jobs)
         results.append(
             merged_result(name, cv.labels, cv.predicted, merger, time.perf_counter() - start)
         )
         if progress is not None:
-            progress(name, k + 1, len(baseline_names))
+            progress(name, len(splits), len(splits))
     return EvaluationReport(len(recs), scheme, spec, merge, tuple(results))

@@ -49,8 +49,20 @@ class CrossValidation:
         return self.fit_seconds + self.predict_seconds
 
 
+def _fold(model, recs, train, test) -> tuple[list[str], float, float]:
+    """Fit a clone of ``model`` on ``train``, predict ``test``: predictions and the fit and
+    predict wall times [s]."""
+    fold_model = model.clone()
+    start = time.perf_counter()
+    fold_model.fit([recs[i] for i in train])
+    fit_s = time.perf_counter() - start
+    start = time.perf_counter()
+    predicted = [str(p) for p in fold_model.predict([recs[i] for i in test])]
+    return predicted, fit_s, time.perf_counter() - start
+
+
 def cross_validate(
-    model, recordings, scheme: str = "loo", k: int = 5, seed: int = 0
+    model, recordings, scheme: str = "loo", k: int = 5, seed: int = 0, jobs: int | None = 1
 ) -> CrossValidation:
     """Held-out predictions of every recording.
 
@@ -59,6 +71,9 @@ def cross_validate(
             :class:`~studio.recognition.baselines.HMMClassifier`); it is not modified.
         recordings: labelled recordings (a sequence, or a mapping id -> Recording).
         scheme, k, seed: passed to :func:`~studio.recognition.splits.make_splits`.
+        jobs: folds run in this many worker processes (None: one per core, see
+            :func:`~studio.recognition.parallel.map_folds`); the predictions do not depend
+            on it.
 
     Returns:
         The predictions, accuracy per label and wall times.
@@ -70,17 +85,16 @@ def cross_validate(
     labels = [r.label for r in recs]
     splits = make_splits(labels, [r.subject for r in recs], scheme=scheme, k=k, seed=seed)
     check_disjoint(recs, splits)
+    from studio.recognition.parallel import map_folds
+
     predicted: list[str | None] = [None] * len(recs)
     fit_s = predict_s = 0.0
-    for train, test in splits:
-        fold_model = model.clone()
-        start = time.perf_counter()
-        fold_model.fit([recs[i] for i in train])
-        fit_s += time.perf_counter() - start
-        start = time.perf_counter()
-        for i, label in zip(test, fold_model.predict([recs[i] for i in test]), strict=True):
+    folds = map_folds(lambda f: _fold(model, recs, *splits[f]), len(splits), jobs)
+    for (_, test), (fold_predicted, fold_fit, fold_predict) in zip(splits, folds, strict=True):
+        for i, label in zip(test, fold_predicted, strict=True):
             predicted[i] = label
-        predict_s += time.perf_counter() - start
+        fit_s += fold_fit
+        predict_s += fold_predict
     per_label = {
         lab: float(np.mean([predicted[i] == lab for i in range(len(recs)) if labels[i] == lab]))
         for lab in sorted(set(labels))

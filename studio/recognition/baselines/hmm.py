@@ -24,10 +24,15 @@ import numpy as np
 from studio.errors import ParameterError, choices
 from studio.recognition.baselines.base import SequenceClassifier
 from studio.recognition.baselines.baum_welch import baum_welch
+from studio.recognition.baselines.diag_hmm import DiagParams, baum_welch_diag
+from studio.recognition.baselines.diag_hmm import log_likelihoods as diag_log_likelihoods
 from studio.recognition.baselines.features import check_features, check_n_steps
 from studio.recordings.recording import Recording
 
 COVARIANCE_TYPES = ("diag", "full", "spherical", "tied")
+
+DIAG_ATTRIBUTES = ("startprob_", "transmat_", "means_", "_covars_")
+"""A diagonal GaussianHMM's parameters, in :class:`DiagParams` order (compact variances)."""
 
 
 def left_to_right(n_states: int, mean_length: float) -> tuple[np.ndarray, np.ndarray]:
@@ -160,13 +165,50 @@ class HMMClassifier(SequenceClassifier):
             recordings, self.n_steps, self.features, bool(self.standardise)
         )
         label_array = np.array(labels, dtype=object)
-        self.models_, self.em_iterations_ = {}, {}
-        for label in self.classes_:
-            own = [s for s, lab in zip(sequences, label_array, strict=True) if lab == label]
-            model = self._initial_model(own)
-            self.em_iterations_[str(label)] = baum_welch(model, own, int(self.n_iter))
-            self.models_[str(label)] = model
+        own = {
+            str(c): [s for s, lab in zip(sequences, label_array, strict=True) if lab == c]
+            for c in self.classes_
+        }
+        self.models_ = {label: self._initial_model(seqs) for label, seqs in own.items()}
+        if self._fast(sequences):
+            self.em_iterations_ = self._fit_diag(own)
+            return self
+        self.em_iterations_ = {
+            label: baum_welch(self.models_[label], seqs, int(self.n_iter))
+            for label, seqs in own.items()
+        }
         return self
+
+    _vectorised = True
+    """Fit and score diagonal models with :mod:`~studio.recognition.baselines.diag_hmm`
+    (the same estimates as hmmlearn's, all models at once); False: hmmlearn, model by model."""
+
+    def _fast(self, sequences: list[np.ndarray]) -> bool:
+        """Whether the vectorised diagonal path applies (diag, sequences of one length)."""
+        return (
+            self._vectorised
+            and self.covariance_type == "diag"
+            and len({len(s) for s in sequences}) == 1
+        )
+
+    def _diag_params(self) -> DiagParams:
+        """The models' parameters stacked in ``classes_`` order (variances (L, S, k))."""
+        models = [self.models_[str(c)] for c in self.classes_]
+        return DiagParams(*(np.stack([getattr(m, a) for m in models]) for a in DIAG_ATTRIBUTES))
+
+    def _fit_diag(self, own: dict[str, list[np.ndarray]]) -> dict[str, int]:
+        """Baum-Welch of every label's model at once; returns the accepted iterations.
+
+        Each label's sequences (D_l, T, k) are padded to the largest D with weight 0."""
+        n_max = max(len(seqs) for seqs in own.values())
+        x = np.stack([np.stack(seqs + seqs[:1] * (n_max - len(seqs))) for seqs in own.values()])
+        w = np.array([[1.0] * len(seqs) + [0.0] * (n_max - len(seqs)) for seqs in own.values()])
+        fitted, accepted = baum_welch_diag(self._diag_params(), x, w, int(self.n_iter))
+        for j, label in enumerate(own):
+            model = self.models_[label]
+            model.transmat_, model.means_ = fitted.transmat[j], fitted.means[j]
+            model.covars_ = fitted.covars[j]
+        return {label: int(a) for label, a in zip(own, accepted, strict=True)}
 
     def _initial_model(self, own: list[np.ndarray]):
         """A left-to-right GaussianHMM initialised from equal time segments of ``own``."""
@@ -201,6 +243,8 @@ class HMMClassifier(SequenceClassifier):
             shape (Q, n_classes), columns in ``classes_`` order.
         """
         sequences = self._sequences(recordings)
+        if self._fast(sequences):
+            return diag_log_likelihoods(self._diag_params(), np.stack(sequences))
         return np.array(
             [[self.models_[str(c)].score(seq) for c in self.classes_] for seq in sequences]
         )
