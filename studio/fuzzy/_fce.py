@@ -31,10 +31,7 @@ import numpy as np
 from ._partition import memberships_in_place
 from ._workspace import scratch
 
-try:  # np.einsum without its Python-level wrapper: the same C function, called in every step
-    from numpy._core._multiarray_umath import c_einsum as _einsum
-except ImportError:  # numpy 1.x
-    _einsum = np.einsum
+_einsum = np.einsum
 
 
 @dataclass(frozen=True)
