@@ -132,6 +132,12 @@ PARAMS: tuple[Param, ...] = (
           options=("fingertips", "joints", "both")),
     Param("norm", str, "l1", "norm between centre matrices, eq. (12): l1 (the paper's) or "
           "fro (Frobenius)", "recognition", options=("l1", "fro")),
+    Param("classifier", str, "centres", "how a recording is ranked: centres (eq. 12, norm "
+          "to each grasp's model, the paper's) or knn (k nearest demonstrations, every "
+          "coordinate standardised over the training set)", "recognition",
+          options=("centres", "knn")),
+    Param("neighbours", int, 0, "k of the knn classifier (0: chosen by leave-one-out "
+          "inside the training demonstrations)", "recognition", 0, 50),
 )  # fmt: skip
 """The parameter table, in the order options and forms show them."""
 
@@ -165,6 +171,8 @@ class ModelSpec:
     n_steps: int = _default("n_steps")
     features: str = _default("features")
     norm: str = _default("norm")
+    classifier: str = _default("classifier")
+    neighbours: int = _default("neighbours")
 
     def __post_init__(self) -> None:
         for p in PARAMS:

@@ -280,6 +280,8 @@ class Workspace:
         features: str | None = None,
         merge: str | Sequence[Sequence[str]] = (),
         names: Sequence[str] | None = None,
+        classifier: str | None = None,
+        neighbours: int | None = None,
     ) -> list[Classification]:
         """Rank every grasp model of the library for each target.
 
@@ -290,6 +292,8 @@ class Workspace:
             norm, features: the library's when None.
             merge: merged classes (``"a,b;c,d"``, ``"paper"`` or groups of labels).
             names: names of recordings given as values (default ``recording 1``, ...).
+            classifier, neighbours: the library's when None
+                (:mod:`studio.recognition.classifiers`).
         """
         if not self.library.labels:
             raise ParameterError("the library holds no grasp models; fit or import some first")
@@ -319,6 +323,8 @@ class Workspace:
             in_sample=in_sample,
             refit=self._refit_without,
             normalised=normalised,
+            classifier=classifier,
+            neighbours=neighbours,
         )
         norm = norm or self.library.spec.norm
         features = features or self.library.spec.features

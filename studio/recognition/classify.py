@@ -30,6 +30,7 @@ from studio.recognition.centres import (
     primitive_centres,
     recording_centres,
 )
+from studio.recognition.classifiers import check_classifier, class_distances
 from studio.recognition.merge import ClassMerger
 from studio.recordings.recording import Recording
 from studio.spec import PARAM_BY_NAME
@@ -206,6 +207,69 @@ def held_out_norms(
     return norms, tuple(seen), tuple(left_out)
 
 
+def demonstration_rows(
+    library: GraspLibrary, features: str
+) -> tuple[np.ndarray, list[str], list[str]]:
+    """Every demonstration's V in the library, (D, 5, c, k), with its label and content
+    hash ('' where the library does not know it), for the classifiers that score
+    demonstrations (:mod:`studio.recognition.classifiers`)."""
+    rows, labels, hashes = [], [], []
+    for label in library.labels:
+        prim = library[label]
+        if prim.combine == "pooled":
+            raise ParameterError(
+                f"grasp {label!r} keeps one pooled fit, not its demonstrations' centres: the "
+                "knn classifier needs combine mean or nearest (refit the library)"
+            )
+        v = primitive_centres(prim, features)
+        known = list(prim.trained_on_) if len(prim.trained_on_) == len(v) else [""] * len(v)
+        rows.append(v)
+        labels += [label] * len(v)
+        hashes += known
+    return np.concatenate(rows), labels, hashes
+
+
+def demonstration_norms(
+    library: GraspLibrary,
+    recordings: Sequence[Recording],
+    V: np.ndarray,
+    features: str,
+    norm: str,
+    neighbours: int,
+    in_sample: bool,
+) -> list[tuple[np.ndarray, tuple[str, ...], tuple[str, ...]]]:
+    """Per recording: knn distances over ``library.labels`` (inf: no demonstration left),
+    the grasps that saw it and those left out. Held out (``in_sample`` False), the
+    recording's own demonstrations leave the training set, the standardisation and the
+    choice of k included, exactly as in a held-out evaluation split."""
+    rows, row_labels, hashes = demonstration_rows(library, features)
+    hash_array = np.asarray(hashes, dtype=object)
+    groups: dict[tuple[int, ...], list[int]] = {}
+    for i, rec in enumerate(recordings):
+        own = (
+            ()
+            if in_sample
+            else tuple(int(j) for j in np.flatnonzero(hash_array == rec.content_hash))
+        )
+        groups.setdefault(own, []).append(i)
+    out: list[tuple[np.ndarray, tuple[str, ...], tuple[str, ...]]] = [(np.empty(0), (), ())] * len(
+        recordings
+    )
+    for own, members in groups.items():
+        keep = np.ones(len(rows), dtype=bool)
+        keep[list(own)] = False
+        kept = [lab for lab, k in zip(row_labels, keep, strict=True) if k]
+        classes, dist, _ = class_distances(rows[keep], kept, V[members], "knn", norm, neighbours)
+        full = np.full((len(members), len(library.labels)), np.inf)
+        full[:, [library.labels.index(c) for c in classes]] = dist
+        for j, i in enumerate(members):
+            h = recordings[i].content_hash
+            seen = tuple(lab for lab in library.labels if h in library[lab].trained_on_)
+            left_out = tuple(lab for lab in seen if lab not in classes)
+            out[i] = (full[j], seen, left_out)
+    return out
+
+
 def classify(
     recordings: Sequence[Recording],
     library: GraspLibrary,
@@ -215,6 +279,8 @@ def classify(
     in_sample: bool = False,
     refit: Refit | None = None,
     normalised: tuple[np.ndarray, np.ndarray] | None = None,
+    classifier: str | None = None,
+    neighbours: int | None = None,
 ) -> list[Ranking]:
     """Rank every grasp model of ``library`` for each recording (one vectorised batch).
 
@@ -229,9 +295,14 @@ def classify(
             recording from a pooled model).
         normalised: the recordings' normalised fingertips (R, 5, N, 3) and joint angles
             (R, N, 20), when the caller has them cached.
+        classifier, neighbours: the library spec's when None (see
+            :mod:`studio.recognition.classifiers`).
     """
     norm = library.spec.norm if norm is None else norm
     features = library.spec.features if features is None else features
+    classifier = library.spec.classifier if classifier is None else classifier
+    neighbours = library.spec.neighbours if neighbours is None else neighbours
+    check_classifier(classifier)
     if norm not in NORMS:
         raise ParameterError(f"unknown norm {norm!r}; valid: {choices(NORMS)}")
     if features not in FEATURES:
@@ -244,6 +315,19 @@ def classify(
     else:
         tips, q = normalised
     V = recording_centres(tips, q, library.model_params, features)
+    if classifier == "knn":
+        scored = demonstration_norms(library, recordings, V, features, norm, neighbours, in_sample)
+        return [
+            rank_norms(
+                row,
+                library.labels,
+                merger,
+                seen_in_training=seen,
+                held_out=bool(seen) and not in_sample,
+                left_out=left_out,
+            )
+            for row, seen, left_out in scored
+        ]
     base = model_norms(library, V, norm, features)
     out = []
     for rec, v, row in zip(recordings, V, base, strict=True):

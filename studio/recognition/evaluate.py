@@ -105,6 +105,8 @@ def evaluate_recordings(
         folds,
         seed,
         progress=None if progress is None else (lambda i, n: progress("ts", i, n)),
+        classifier=spec.classifier,
+        neighbours=spec.neighbours,
     )
     results = [merged_result("ts", labels, predicted, merger, time.perf_counter() - start)]
     factories = {"hmm": HMMClassifier, "dtw": DTWNearestNeighbour}

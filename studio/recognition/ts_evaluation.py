@@ -25,6 +25,7 @@ from studio.primitives import COMBINE_MODES
 from studio.primitives.library import KinematicsCache
 from studio.primitives.normalise import normalised_demo, step_times
 from studio.recognition.centres import FEATURES, centre_matrices, feature_blocks
+from studio.recognition.classifiers import check_classifier, class_distances
 from studio.recognition.classify import NORMS, matrix_norms
 from studio.recognition.splits import check_disjoint, make_splits
 from studio.recordings.recording import Recording
@@ -40,6 +41,10 @@ class TSSplitRecogniser:
         norm: one of NORMS.
         n_steps: time steps per normalised demonstration.
         features: one of FEATURES.
+        classifier: one of CLASSIFIERS (``centres``: eq. 12 with ``combine``; ``knn``:
+            :func:`~studio.recognition.classifiers.class_distances` on the training
+            recordings' centre matrices).
+        neighbours: k of ``knn`` (0: chosen inside each training set).
     """
 
     def __init__(
@@ -50,7 +55,11 @@ class TSSplitRecogniser:
         norm: str = "l1",
         n_steps: int = 33,
         features: str = "fingertips",
+        classifier: str = "centres",
+        neighbours: int = 0,
     ) -> None:
+        check_classifier(classifier)
+        self.classifier, self.neighbours = classifier, int(neighbours)
         if features not in FEATURES:
             raise ParameterError(f"unknown features {features!r}; valid: {choices(FEATURES)}")
         if combine not in COMBINE_MODES:
@@ -89,6 +98,16 @@ class TSSplitRecogniser:
 
     def norms(self, train: np.ndarray, test: np.ndarray) -> tuple[list[str], np.ndarray]:
         """Model labels (those present in ``train``) and norms, shape (len(test), L)."""
+        if self.classifier == "knn":
+            classes, dist, _ = class_distances(
+                self.V[train],
+                self.labels[train].tolist(),
+                self.V[test],
+                "knn",
+                self.norm,
+                self.neighbours,
+            )
+            return classes, dist
         model_labels = sorted(set(self.labels[train].tolist()))
         out = np.empty((len(test), len(model_labels)))
         V_test = self.V[test]
@@ -119,6 +138,8 @@ def ts_held_out_predictions(
     k: int = 5,
     seed: int = 0,
     progress: Callable[[int, int], None] | None = None,
+    classifier: str = "centres",
+    neighbours: int = 0,
 ) -> list[str]:
     """The held-out prediction of every recording, in input order.
 
@@ -130,7 +151,9 @@ def ts_held_out_predictions(
         [r.label for r in recordings], [r.subject for r in recordings], scheme, k, seed
     )
     check_disjoint(recordings, splits)  # before the costly centre matrices
-    rec = TSSplitRecogniser(recordings, model_params, combine, norm, n_steps, features)
+    rec = TSSplitRecogniser(
+        recordings, model_params, combine, norm, n_steps, features, classifier, neighbours
+    )
     predicted: list[str] = [""] * len(rec.recordings)
     for i, (train, test) in enumerate(splits):
         for idx, label in zip(test, rec.predict_split(train, test), strict=True):

@@ -1,0 +1,126 @@
+"""Classifiers on the TS representation: class distances from demonstrations' centre matrices.
+
+One function, :func:`class_distances`, scores test recordings against a training set of
+demonstrations for every classifier; held-out evaluation
+(:mod:`studio.recognition.ts_evaluation`) and ``Workspace.classify``
+(:mod:`studio.recognition.classify`) both call it with the training set they hold, so the
+same recording against the same training demonstrations gets the same answer.
+
+- ``centres``: the paper's eq. (12) (:mod:`studio.recognition.classify`; not here).
+- ``knn``: k nearest demonstrations. Every coordinate of the flattened centre matrices
+  (5 fingers x c clusters x k: fingertips [m], joint angles [rad], time) is standardised
+  by its mean and standard deviation over the training demonstrations, so no unit weighs
+  more than another; a class's distance is the mean of its k smallest norms (k = 1: the
+  nearest demonstration). k = 0 chooses k among :data:`K_CANDIDATES` by leave-one-out
+  inside the training set (mean per-class rate; ties: the smaller k).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from scipy.spatial.distance import cdist
+
+from studio.errors import ParameterError, choices
+from studio.spec import PARAM_BY_NAME
+
+CLASSIFIERS = PARAM_BY_NAME["classifier"].options
+"""``centres``: eq. (12), norm to each grasp's model; ``knn``: k nearest demonstrations."""
+
+K_CANDIDATES = (1, 3, 5, 7, 9)
+"""The k that inner cross-validation chooses from (``neighbours = 0``)."""
+
+CONSTANT_STD = 1e-12
+"""A coordinate whose training standard deviation is at most this is left out [its unit]."""
+
+METRIC = {"l1": "cityblock", "fro": "euclidean"}
+"""The norm of a difference of standardised centre matrices, as a scipy metric."""
+
+
+def check_classifier(classifier: str) -> None:
+    """Raise ParameterError unless ``classifier`` is one of :data:`CLASSIFIERS`."""
+    if classifier not in CLASSIFIERS:
+        raise ParameterError(f"unknown classifier {classifier!r}; valid: {choices(CLASSIFIERS)}")
+
+
+def standardise(train: np.ndarray, test: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Both sets scaled by the training mean and standard deviation of each coordinate.
+
+    Args:
+        train: (D, F) flattened training rows; test: (R, F).
+
+    Returns:
+        (D, F') and (R, F'): coordinates constant over the training rows dropped.
+    """
+    std = train.std(axis=0)
+    keep = std > CONSTANT_STD
+    mean = train.mean(axis=0)
+    return (train[:, keep] - mean[keep]) / std[keep], (test[:, keep] - mean[keep]) / std[keep]
+
+
+def _sorted_by_class(dist: np.ndarray, codes: np.ndarray, n_classes: int) -> np.ndarray:
+    """Each row's distances to each class's rows, sorted, inf padded: (R, L, max n_c)."""
+    counts = np.bincount(codes, minlength=n_classes)
+    out = np.full((dist.shape[0], n_classes, int(counts.max())), np.inf)
+    for c in range(n_classes):
+        members = np.sort(dist[:, codes == c], axis=1)
+        out[:, c, : members.shape[1]] = members
+    return out
+
+
+def _mean_of_k(sorted_dist: np.ndarray, k: int) -> np.ndarray:
+    """Mean of each class's k smallest finite distances (fewer: all of them; none: inf)."""
+    head = sorted_dist[..., :k]
+    finite = np.isfinite(head)
+    count = finite.sum(axis=-1)
+    total = np.where(finite, head, 0.0).sum(axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(count > 0, total / np.maximum(count, 1), np.inf)
+
+
+def choose_k(train: np.ndarray, codes: np.ndarray, n_classes: int, norm: str) -> int:
+    """k of :data:`K_CANDIDATES` with the best leave-one-out mean per-class rate on the
+    (standardised) training rows (D, F); ties go to the smaller k."""
+    dist = cdist(train, train, METRIC[norm])
+    np.fill_diagonal(dist, np.inf)  # a demonstration never votes for itself
+    by_class = _sorted_by_class(dist, codes, n_classes)
+    best_k, best_rate = K_CANDIDATES[0], -1.0
+    for k in K_CANDIDATES:
+        hit = np.argmin(_mean_of_k(by_class, k), axis=1) == codes
+        rate = float(np.mean([hit[codes == c].mean() for c in np.unique(codes)]))
+        if rate > best_rate + 1e-12:
+            best_k, best_rate = k, rate
+    return best_k
+
+
+def class_distances(
+    train: np.ndarray,
+    train_labels: Sequence[str],
+    test: np.ndarray,
+    classifier: str,
+    norm: str,
+    neighbours: int = 0,
+) -> tuple[list[str], np.ndarray, int]:
+    """Distance of each test recording to each class of the training demonstrations.
+
+    Args:
+        train: training demonstrations' centre matrices, (D, 5, c, k) (any trailing shape).
+        train_labels: their labels, length D.
+        test: the test recordings' centre matrices, (R, 5, c, k).
+        classifier: ``knn`` (``centres`` is eq. (12), computed from the models).
+        norm: ``l1`` or ``fro``.
+        neighbours: k, or 0 to choose it by inner cross-validation.
+
+    Returns:
+        The classes (sorted labels), distances (R, L) [standardised units], and the k used.
+    """
+    check_classifier(classifier)
+    if classifier != "knn":
+        raise ParameterError(f"classifier {classifier!r} is not scored from demonstrations")
+    classes = sorted(set(train_labels))
+    codes = np.searchsorted(classes, np.asarray(train_labels, dtype=object).astype(str))
+    z_train, z_test = standardise(train.reshape(len(train), -1), test.reshape(len(test), -1))
+    k = int(neighbours) or choose_k(z_train, codes, len(classes), norm)
+    dist = cdist(z_test, z_train, METRIC[norm])
+    return classes, _mean_of_k(_sorted_by_class(dist, codes, len(classes)), k), k

@@ -1,0 +1,98 @@
+"""Classifiers on the TS representation: one scoring function for held-out evaluation and
+for Workspace.classify, standardised coordinates, k chosen inside the training set."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from studio.errors import ParameterError
+from studio.recognition.classifiers import K_CANDIDATES, choose_k, class_distances, standardise
+from studio.recognition.ts_evaluation import TSSplitRecogniser, ts_held_out_predictions
+from studio.recordings.dataset import load_dataset
+from studio.spec import ModelSpec
+from studio.workspace import Workspace
+
+REPO = Path(__file__).resolve().parents[1]
+GRASPS = ("cylinder", "hammer", "screwdriver", "small_plane")
+
+
+@pytest.fixture(scope="module")
+def recordings():
+    recs = load_dataset(REPO / "sessions" / "demo").recordings
+    return {k: r for k, r in recs.items() if r.label in GRASPS}
+
+
+def _blobs(seed=0, per_class=6, n_features=12):
+    """Three classes of rows (D, 2, 2, 3), one coordinate in units 1000 times larger."""
+    rng = np.random.default_rng(seed)
+    centres = rng.normal(0.0, 1.0, (3, n_features))
+    rows = np.concatenate([c + 0.3 * rng.normal(size=(per_class, n_features)) for c in centres])
+    labels = [c for c in "abc" for _ in range(per_class)]
+    return rows.reshape(-1, 2, 2, 3), labels
+
+
+def test_standardising_makes_units_irrelevant():
+    rows, labels = _blobs()
+    scaled = rows.copy()
+    scaled[..., 0, 0, 0] *= 1000.0  # e.g. a coordinate in mm instead of m
+    for norm in ("l1", "fro"):
+        a = class_distances(rows[1:], labels[1:], rows[:1], "knn", norm, 3)
+        b = class_distances(scaled[1:], labels[1:], scaled[:1], "knn", norm, 3)
+        np.testing.assert_allclose(a[1], b[1], rtol=1e-9)
+        assert a[0] == ["a", "b", "c"] and np.argmin(a[1][0]) == 0
+    train, test = standardise(rows.reshape(len(rows), -1), rows[:2].reshape(2, -1))
+    np.testing.assert_allclose(train.mean(axis=0), 0.0, atol=1e-12)
+    np.testing.assert_allclose(train.std(axis=0), 1.0)
+    constant = rows.reshape(len(rows), -1).copy()
+    constant[:, 3] = 7.0
+    assert standardise(constant, constant[:1])[0].shape[1] == constant.shape[1] - 1
+
+
+def test_k_is_chosen_inside_the_training_set_and_deterministic():
+    rows, labels = _blobs(seed=3)
+    flat = rows.reshape(len(rows), -1)
+    codes = np.searchsorted(["a", "b", "c"], labels)
+    k = choose_k(flat, codes, 3, "l1")
+    assert k in K_CANDIDATES and k == choose_k(flat, codes, 3, "l1")
+    _, dist, used = class_distances(rows, labels, rows[:2], "knn", "l1", 0)
+    assert used in K_CANDIDATES and dist.shape == (2, 3)
+    one = class_distances(rows, labels, rows[:2], "knn", "l1", 1)[1]
+    assert one[0, 0] == 0.0 and one[0, 1:].min() > 0.0  # itself, at distance 0
+    with pytest.raises(ParameterError, match="unknown classifier"):
+        class_distances(rows, labels, rows[:1], "svm", "l1")
+
+
+@pytest.mark.parametrize(("features", "neighbours"), [("fingertips", 1), ("both", 0)])
+def test_classify_and_held_out_evaluation_give_the_same_answer(recordings, features, neighbours):
+    spec = ModelSpec(n_clusters=6, features=features, classifier="knn", neighbours=neighbours)
+    ws = Workspace.of_recordings(recordings)
+    ws.fit_all(spec)
+    ids, recs = list(recordings), list(recordings.values())
+    loo = TSSplitRecogniser(
+        recs, spec.model_params(), "mean", "l1", 33, features, "knn", neighbours
+    )
+    picked = ids[::9]
+    for rec_id, res in zip(picked, ws.classify(picked), strict=True):
+        k = ids.index(rec_id)
+        train = np.array([i for i in range(len(ids)) if i != k])
+        labels, dist = loo.norms(train, np.array([k]))
+        got = dict(zip(res.ranking.classes, res.ranking.norms, strict=True))
+        assert got == pytest.approx(dict(zip(labels, dist[0], strict=True)), rel=1e-9)
+        assert res.held_out and res.ranking.seen_in_training == (recordings[rec_id].label,)
+    in_sample = ws.classify(picked[:1], in_sample=True)[0]
+    assert not in_sample.held_out and in_sample.ranking.seen_in_training
+    predicted = ts_held_out_predictions(
+        recs, spec.model_params(), "loo", features=features, classifier="knn",
+        neighbours=neighbours, n_steps=33,
+    )  # fmt: skip
+    assert np.mean([p == r.label for p, r in zip(predicted, recs, strict=True)]) >= 0.8
+
+
+def test_knn_refuses_a_pooled_library(recordings):
+    ws = Workspace.of_recordings(recordings)
+    ws.fit_all(ModelSpec(n_clusters=6, combine="pooled"))
+    with pytest.raises(ParameterError, match="combine mean or nearest"):
+        ws.classify(list(recordings)[:1], classifier="knn")
