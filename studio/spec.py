@@ -133,9 +133,10 @@ PARAMS: tuple[Param, ...] = (
     Param("norm", str, "l1", "norm between centre matrices, eq. (12): l1 (the paper's) or "
           "fro (Frobenius)", "recognition", options=("l1", "fro")),
     Param("classifier", str, "centres", "how a recording is ranked: centres (eq. 12, norm "
-          "to each grasp's model, the paper's) or knn (k nearest demonstrations, every "
-          "coordinate standardised over the training set)", "recognition",
-          options=("centres", "knn")),
+          "to each grasp's model, the paper's), knn (k nearest demonstrations, every "
+          "coordinate standardised over the training set) or model (error of each grasp's "
+          "TS trajectory model on the time-normalised recording)", "recognition",
+          options=("centres", "knn", "model")),
     Param("neighbours", int, 0, "k of the knn classifier (0: chosen by leave-one-out "
           "inside the training demonstrations)", "recognition", 0, 50),
 )  # fmt: skip

@@ -65,14 +65,19 @@ def test_k_is_chosen_inside_the_training_set_and_deterministic():
         class_distances(rows, labels, rows[:1], "svm", "l1")
 
 
-@pytest.mark.parametrize(("features", "neighbours"), [("fingertips", 1), ("both", 0)])
-def test_classify_and_held_out_evaluation_give_the_same_answer(recordings, features, neighbours):
-    spec = ModelSpec(n_clusters=6, features=features, classifier="knn", neighbours=neighbours)
+@pytest.mark.parametrize(
+    ("classifier", "features", "neighbours"),
+    [("knn", "fingertips", 1), ("knn", "both", 0), ("model", "both", 0), ("model", "joints", 0)],
+)
+def test_classify_and_held_out_evaluation_give_the_same_answer(
+    recordings, classifier, features, neighbours
+):
+    spec = ModelSpec(n_clusters=6, features=features, classifier=classifier, neighbours=neighbours)
     ws = Workspace.of_recordings(recordings)
     ws.fit_all(spec)
     ids, recs = list(recordings), list(recordings.values())
     loo = TSSplitRecogniser(
-        recs, spec.model_params(), "mean", "l1", 33, features, "knn", neighbours
+        recs, spec.model_params(), "mean", "l1", 33, features, classifier, neighbours
     )
     picked = ids[::9]
     for rec_id, res in zip(picked, ws.classify(picked), strict=True):
@@ -85,10 +90,19 @@ def test_classify_and_held_out_evaluation_give_the_same_answer(recordings, featu
     in_sample = ws.classify(picked[:1], in_sample=True)[0]
     assert not in_sample.held_out and in_sample.ranking.seen_in_training
     predicted = ts_held_out_predictions(
-        recs, spec.model_params(), "loo", features=features, classifier="knn",
+        recs, spec.model_params(), "loo", features=features, classifier=classifier,
         neighbours=neighbours, n_steps=33,
     )  # fmt: skip
     assert np.mean([p == r.label for p, r in zip(predicted, recs, strict=True)]) >= 0.8
+
+
+def test_model_scores_a_recording_from_outside_without_refitting(recordings):
+    ws = Workspace.of_recordings(recordings)
+    ws.fit_all(ModelSpec(n_clusters=6, classifier="model"))
+    outside = next(iter(recordings.values())).replace(q=next(iter(recordings.values())).q * 0.99)
+    res = ws.classify([outside])[0]
+    assert not res.ranking.seen_in_training and res.best in GRASPS
+    assert sum(res.ranking.confidences) == pytest.approx(1.0)
 
 
 def test_knn_refuses_a_pooled_library(recordings):

@@ -13,6 +13,11 @@ same recording against the same training demonstrations gets the same answer.
   more than another; a class's distance is the mean of its k smallest norms (k = 1: the
   nearest demonstration). k = 0 chooses k among :data:`K_CANDIDATES` by leave-one-out
   inside the training set (mean per-class rate; ties: the smaller k).
+- ``model``: how well each grasp's TS trajectory model (``GraspPrimitive.fingertip_model_``
+  and ``joint_model_``, fitted on the mean trajectory of its training demonstrations)
+  reproduces the time-normalised recording: the norm of model minus recording over the N
+  steps, each coordinate divided by its standard deviation over the grasps' models (how
+  much that coordinate tells grasps apart) - :func:`model_distances`.
 """
 
 from __future__ import annotations
@@ -26,7 +31,8 @@ from studio.errors import ParameterError, choices
 from studio.spec import PARAM_BY_NAME
 
 CLASSIFIERS = PARAM_BY_NAME["classifier"].options
-"""``centres``: eq. (12), norm to each grasp's model; ``knn``: k nearest demonstrations."""
+"""``centres``: eq. (12), norm to each grasp's model; ``knn``: k nearest demonstrations;
+``model``: error of each grasp's TS trajectory model on the recording."""
 
 K_CANDIDATES = (1, 3, 5, 7, 9)
 """The k that inner cross-validation chooses from (``neighbours = 0``)."""
@@ -124,3 +130,44 @@ def class_distances(
     k = int(neighbours) or choose_k(z_train, codes, len(classes), norm)
     dist = cdist(z_test, z_train, METRIC[norm])
     return classes, _mean_of_k(_sorted_by_class(dist, codes, len(classes)), k), k
+
+
+def trajectories(tips: np.ndarray, finger_q: np.ndarray, features: str) -> np.ndarray:
+    """What ``model`` compares, (..., 5, N, k): fingertips [m] (k = 3), each finger's joint
+    angles [rad] (k = 4) or both side by side (k = 7), from tips (..., 5, N, 3) and
+    finger_q (..., 5, N, 4)."""
+    parts = []
+    if features in ("fingertips", "both"):
+        parts.append(tips)
+    if features in ("joints", "both"):
+        parts.append(finger_q)
+    return np.concatenate(parts, axis=-1)
+
+
+def primitive_trajectories(prim, features: str) -> np.ndarray:
+    """A fitted GraspPrimitive's model trajectories at t = 1..N, (5, N, k) (see
+    :func:`trajectories`)."""
+    from studio.primitives.normalise import step_times
+
+    t = step_times(prim.n_steps)
+    tips = prim.fingertips(t) if features != "joints" else np.zeros((5, len(t), 3))
+    joints = prim.joint_model_.predict(t) if features != "fingertips" else np.zeros((5, len(t), 4))
+    return trajectories(tips, joints, features)
+
+
+def model_distances(models: np.ndarray, recordings: np.ndarray, norm: str) -> np.ndarray:
+    """Error of each grasp model on each recording, (R, L) [standardised units].
+
+    Args:
+        models: the grasps' model trajectories, (L, 5, N, k).
+        recordings: the recordings' normalised trajectories, (R, 5, N, k).
+        norm: ``l1`` (mean absolute) or ``fro`` (root mean square) over the coordinates.
+    """
+    flat_models = models.reshape(len(models), -1)
+    std = flat_models.std(axis=0)
+    keep = std > CONSTANT_STD
+    if not keep.any():  # one grasp only: nothing tells grasps apart, plain units
+        keep, std = np.ones_like(keep), np.ones_like(std)
+    a = flat_models[:, keep] / std[keep]
+    b = recordings.reshape(len(recordings), -1)[:, keep] / std[keep]
+    return cdist(b, a, METRIC[norm]) / (keep.sum() if norm == "l1" else np.sqrt(keep.sum()))

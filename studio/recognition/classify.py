@@ -23,14 +23,20 @@ import numpy as np
 from studio.errors import ParameterError, choices
 from studio.fuzzy import memberships_from_sq_distances
 from studio.primitives.library import GraspLibrary
-from studio.primitives.primitive import GraspPrimitive
+from studio.primitives.primitive import FINGER_JOINT_COLUMNS, GraspPrimitive
 from studio.recognition.centres import (
     FEATURES,
     normalised_fingertips,
     primitive_centres,
     recording_centres,
 )
-from studio.recognition.classifiers import check_classifier, class_distances
+from studio.recognition.classifiers import (
+    check_classifier,
+    class_distances,
+    model_distances,
+    primitive_trajectories,
+    trajectories,
+)
 from studio.recognition.merge import ClassMerger
 from studio.recordings.recording import Recording
 from studio.spec import PARAM_BY_NAME
@@ -270,6 +276,45 @@ def demonstration_norms(
     return out
 
 
+def trajectory_norms(
+    library: GraspLibrary,
+    recordings: Sequence[Recording],
+    traj: np.ndarray,
+    features: str,
+    norm: str,
+    in_sample: bool,
+    refit: Refit | None,
+) -> list[tuple[np.ndarray, tuple[str, ...], tuple[str, ...]]]:
+    """Per recording: the ``model`` classifier's errors over ``library.labels`` (inf: no
+    model left), the grasps that saw it and those left out. Held out, a grasp that saw the
+    recording is refitted without it (``refit``), as a held-out evaluation split fits it."""
+    own = {label: primitive_trajectories(library[label], features) for label in library.labels}
+    out = []
+    for rec, x in zip(recordings, traj, strict=True):
+        seen = tuple(lab for lab in library.labels if rec.content_hash in library[lab].trained_on_)
+        models, left_out = dict(own), []
+        for label in () if in_sample else seen:
+            prim = library[label]
+            if all(h == rec.content_hash for h in prim.trained_on_):
+                del models[label]
+                left_out.append(label)
+                continue
+            if refit is None:
+                raise ParameterError(
+                    f"grasp {label!r}'s model was fitted on this recording; holding it out "
+                    "needs the other demonstrations (classify within the dataset, e.g. --data "
+                    "DATASET), or ask for the in-sample answer"
+                )
+            models[label] = primitive_trajectories(refit(prim, rec.content_hash), features)
+        if not models:
+            raise ParameterError("no grasp model is left to rank this recording against")
+        dist = model_distances(np.stack(list(models.values())), x[None], norm)[0]
+        row = np.full(len(library.labels), np.inf)
+        row[[library.labels.index(c) for c in models]] = dist
+        out.append((row, seen, tuple(left_out)))
+    return out
+
+
 def classify(
     recordings: Sequence[Recording],
     library: GraspLibrary,
@@ -314,9 +359,15 @@ def classify(
         tips, q = normalised_fingertips(recordings, library.n_steps, with_joints=True)
     else:
         tips, q = normalised
-    V = recording_centres(tips, q, library.model_params, features)
-    if classifier == "knn":
-        scored = demonstration_norms(library, recordings, V, features, norm, neighbours, in_sample)
+    if classifier in ("knn", "model"):
+        if classifier == "knn":
+            V = recording_centres(tips, q, library.model_params, features)
+            scored = demonstration_norms(
+                library, recordings, V, features, norm, neighbours, in_sample
+            )
+        else:
+            traj = trajectories(tips, q[:, :, FINGER_JOINT_COLUMNS].transpose(0, 2, 1, 3), features)
+            scored = trajectory_norms(library, recordings, traj, features, norm, in_sample, refit)
         return [
             rank_norms(
                 row,
@@ -328,6 +379,7 @@ def classify(
             )
             for row, seen, left_out in scored
         ]
+    V = recording_centres(tips, q, library.model_params, features)
     base = model_norms(library, V, norm, features)
     out = []
     for rec, v, row in zip(recordings, V, base, strict=True):

@@ -24,11 +24,19 @@ from studio.fuzzy import TimeClusterModel
 from studio.primitives import COMBINE_MODES
 from studio.primitives.library import KinematicsCache
 from studio.primitives.normalise import normalised_demo, step_times
+from studio.primitives.primitive import FINGER_JOINT_COLUMNS, GraspPrimitive
 from studio.recognition.centres import FEATURES, centre_matrices, feature_blocks
-from studio.recognition.classifiers import check_classifier, class_distances
+from studio.recognition.classifiers import (
+    check_classifier,
+    class_distances,
+    model_distances,
+    primitive_trajectories,
+    trajectories,
+)
 from studio.recognition.classify import NORMS, matrix_norms
 from studio.recognition.splits import check_disjoint, make_splits
 from studio.recordings.recording import Recording
+from studio.spec import ModelSpec
 
 
 class TSSplitRecogniser:
@@ -75,6 +83,8 @@ class TSSplitRecogniser:
         kin = KinematicsCache()
         pairs = [normalised_demo(r, kin, n_steps) for r in self.recordings]
         tips, q = np.stack([p[0] for p in pairs]), np.stack([p[1] for p in pairs])
+        self.features, self.tips, self.q = features, tips, q
+        self._models: dict[tuple[int, ...], np.ndarray] = {}
         # per feature block: trajectories (R, 5, N, k) and weight (as classify weighs them)
         self.blocks = blocks = feature_blocks(tips, q, features)
         # V of each recording, its blocks side by side: (R, 5, c, sum k)
@@ -96,8 +106,27 @@ class TSSplitRecogniser:
             self._pooled[key] = np.concatenate(parts, axis=-1)
         return self._pooled[key]
 
+    def _model_trajectory(self, label: str, idx: np.ndarray) -> np.ndarray:
+        """The TS trajectory model of ``label`` fitted on recordings ``idx`` as a library's
+        primitive is (``GraspPrimitive.fit_arrays``), at t = 1..N: (5, N, k); cached by
+        training set, so leave-one-out refits only the held-out grasp."""
+        key = tuple(int(i) for i in idx)
+        if key not in self._models:
+            spec = ModelSpec(**self.model_params, n_steps=self.n_steps)
+            prim = GraspPrimitive(label, spec).fit_arrays(self.tips[idx], self.q[idx])
+            self._models[key] = primitive_trajectories(prim, self.features)
+        return self._models[key]
+
     def norms(self, train: np.ndarray, test: np.ndarray) -> tuple[list[str], np.ndarray]:
         """Model labels (those present in ``train``) and norms, shape (len(test), L)."""
+        if self.classifier == "model":
+            classes = sorted(set(self.labels[train].tolist()))
+            models = np.stack(
+                [self._model_trajectory(c, train[self.labels[train] == c]) for c in classes]
+            )
+            finger_q = self.q[test][:, :, FINGER_JOINT_COLUMNS].transpose(0, 2, 1, 3)
+            recs = trajectories(self.tips[test], finger_q, self.features)
+            return classes, model_distances(models, recs, self.norm)
         if self.classifier == "knn":
             classes, dist, _ = class_distances(
                 self.V[train],
