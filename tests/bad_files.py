@@ -98,28 +98,36 @@ def ninapro_vars(n: int = 60, channels: int = 22) -> dict:
     }
 
 
+def _ninapro_rest() -> bytes:
+    """The elements of NinaPro's label variables, to append after a crafted 'glove'."""
+    rest = {k: v for k, v in ninapro_vars().items() if k != "glove"}
+    return mat_bytes(rest)[128:]
+
+
 def mat_with_dims(rows: int, cols: int = 22) -> bytes:
-    """An uncompressed v5 .mat whose 'glove' header claims (rows, cols) doubles but holds
-    only a few bytes (a header that lies)."""
-    good = mat_bytes({"glove": np.zeros((2, cols))}, compress=False)
-    old = struct.pack("<ii", 2, cols)
+    """An uncompressed v5 NinaPro-like .mat whose 'glove' header claims (rows, cols)
+    doubles but holds only a few bytes (a header that lies)."""
+    good = mat_bytes({"glove": np.zeros((2, 22))}, compress=False)
+    old = struct.pack("<ii", 2, 22)
     assert good.count(old) == 1
-    return good.replace(old, struct.pack("<ii", rows, cols))
+    return good.replace(old, struct.pack("<ii", rows, cols)) + _ninapro_rest()
 
 
-def mat_zlib_bomb(size: int = 512 * MIB) -> bytes:
-    """A v5 .mat whose one compressed variable ``x``, a (1, size) uint8 vector of zeros,
-    inflates to ``size`` bytes (built in 1 MiB pieces, never held whole)."""
+def mat_zlib_bomb(size: int = 512 * MIB, name: str = "x") -> bytes:
+    """A v5 .mat whose compressed variable ``name``, a (1, size) uint8 vector of zeros,
+    inflates to ``size`` bytes (built in 1 MiB pieces, never held whole); named
+    ``"glove"``, NinaPro's label variables follow it."""
     import zlib
 
     # a miMATRIX element: [tag][array flags][dims][name][data]; rebuild it for `size` zeros
     flags = struct.pack("<IIII", 6, 8, 9, 0)  # miUINT32 x 2: class uint8 (9)
     dims = struct.pack("<IIii", 5, 8, 1, size)  # miINT32 x 2
-    name = struct.pack("<II", 1, 1) + b"x" + bytes(7)  # miINT8 name 'x', padded
+    label = name.encode()
+    name_el = struct.pack("<II", 1, len(label)) + label + bytes(-len(label) % 8)  # miINT8
     data_tag = struct.pack("<II", 2, size)  # miUINT8, size bytes
-    body_len = len(flags) + len(dims) + len(name) + len(data_tag) + size + (-size % 8)
+    body_len = len(flags) + len(dims) + len(name_el) + len(data_tag) + size + (-size % 8)
     comp = zlib.compressobj()
-    head = struct.pack("<II", 14, body_len) + flags + dims + name + data_tag
+    head = struct.pack("<II", 14, body_len) + flags + dims + name_el + data_tag
     parts = [comp.compress(head)]
     zero = bytes(MIB)
     for _ in range(size // MIB):
@@ -127,7 +135,8 @@ def mat_zlib_bomb(size: int = 512 * MIB) -> bytes:
     parts.append(comp.compress(bytes(-size % 8)) + comp.flush())
     payload = b"".join(parts)
     header = mat_bytes({"y": np.zeros(1)}, compress=False)[:128]
-    return header + struct.pack("<II", 15, len(payload)) + payload
+    out = header + struct.pack("<II", 15, len(payload)) + payload
+    return out + _ninapro_rest() if name == "glove" else out
 
 
 def deep_json(depth: int) -> bytes:
@@ -153,3 +162,63 @@ def good_mcap(rec: Recording, folder: Path, name: str = "good.mcap") -> bytes:
     """The bytes of ``rec`` written as a studio MCAP file (no fingertip frames)."""
     path = write_recording(folder / name, rec, frames_fn=None)
     return path.read_bytes()
+
+
+def studio_mcap(
+    rec: Recording,
+    bodies: list[bytes] | None = None,
+    meta: dict[str, str | None] | None = None,
+    calibration: str | None = None,
+) -> bytes:
+    """An MCAP laid out as the studio writes it, with its parts replaced.
+
+    Args:
+        rec: the recording whose messages and metadata are the starting point.
+        bodies: the ``/hand/joint_states`` message bodies (default: ``rec``'s).
+        meta: entries of the ``studio.recording`` metadata to replace (None: remove the
+            entry); ``{"": None}`` leaves the whole record out.
+        calibration: the ``studio.calibration`` JSON text (default ``"{}"``).
+    """
+    from mcap.writer import CompressionType, Writer
+
+    from studio.recordings.mcap_schemas import FORMAT_VERSION, TOPIC_JOINTS, schema_bytes
+
+    if bodies is None:
+        bodies = [
+            json.dumps(
+                {
+                    "sample_time": float(t),
+                    "joints": [
+                        {"name": n, "position": float(v)}
+                        for n, v in zip(rec.joint_names, q, strict=True)
+                    ],
+                }
+            ).encode()
+            for t, q in zip(rec.t, rec.q, strict=True)
+        ]
+    buf = io.BytesIO()
+    writer = Writer(buf, compression=CompressionType.ZSTD)
+    writer.start()
+    sid = writer.register_schema(
+        name="foxglove.JointStates",
+        encoding="jsonschema",
+        data=schema_bytes("foxglove.JointStates"),
+    )
+    cid = writer.register_channel(topic=TOPIC_JOINTS, message_encoding="json", schema_id=sid)
+    for k, body in enumerate(bodies):
+        writer.add_message(cid, k * 1000, body, k * 1000, k)
+    fields = {k: json.dumps(v) for k, v in rec.metadata().items()}
+    fields["joint_names"] = json.dumps(list(rec.joint_names))
+    fields["sensor_names"] = json.dumps(None)
+    fields["format_version"] = FORMAT_VERSION
+    meta = meta or {}
+    if "" not in meta:
+        for key, value in meta.items():
+            if value is None:
+                fields.pop(key, None)
+            else:
+                fields[key] = value
+        writer.add_metadata("studio.recording", fields)
+    writer.add_metadata("studio.calibration", {"json": calibration or "{}"})
+    writer.finish()
+    return buf.getvalue()

@@ -272,7 +272,12 @@ class SensorMap:
             raise SensorMapError(
                 f"{where}: over the limit of {MAX_MAP_BYTES} bytes for a sensor map"
             )
-        return cls.from_dict(parse_map_json(data, where), name=path.stem)
+        try:
+            return cls.from_dict(parse_map_json(data, where), name=path.stem)
+        except SensorMapError as exc:
+            if where not in str(exc):  # name the file, not only the map's own name
+                exc.args = (f"{where}: {exc}",)
+            raise
 
     def to_dict(self) -> dict[str, Any]:
         time: dict[str, Any] = (

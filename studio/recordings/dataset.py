@@ -21,8 +21,12 @@ _UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
 
 
 def safe_name(text: str, default: str = "x") -> str:
-    """A file-name-safe version of ``text`` (letters, digits, ``._-``; no leading dot)."""
+    """A file-name-safe version of ``text`` (letters, digits, ``._-``; no leading dot), at
+    most 80 characters; a shortened name keeps its extension (``.mcap``, ``.csv``...)."""
     name = _UNSAFE.sub("_", str(text)).strip("._")
+    stem, dot, ext = name.rpartition(".")
+    if len(name) > 80 and dot and 0 < len(ext) <= 10:
+        return f"{stem[: 79 - len(ext)]}.{ext}"
     return name[:80] or default
 
 

@@ -19,12 +19,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import scipy.io
-
 from studio.errors import FormatError, SensorMapError, StudioError, choices
 from studio.gloves.library import shipped_glove_maps
 from studio.gloves.sensor_map import SensorMap
-from studio.recordings import csv_import, matlab_cells, ninapro
+from studio.recordings import csv_import, mat_guard, matlab_cells, ninapro
 from studio.recordings.limits import ReadLimits
 from studio.recordings.recording import Recording
 
@@ -35,15 +33,9 @@ MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
 def _is_ninapro(path: Path) -> bool:
-    try:
-        names = {name for name, _shape, _cls in scipy.io.whosmat(str(path))}
-    except NotImplementedError:
-        raise FormatError(
-            f"{path}: MATLAB v7.3 (HDF5) files are not supported; re-save with save(..., '-v7')"
-        ) from None
-    except Exception as exc:
-        raise FormatError(f"{path}: not a readable MATLAB .mat file ({exc})") from None
-    return {"glove", "restimulus"} <= names
+    """Whether a .mat file has NinaPro's ``glove`` and ``restimulus`` variables (from the
+    variable headers only: nothing is inflated)."""
+    return {"glove", "restimulus"} <= set(mat_guard.variable_names(path))
 
 
 def detect_format(path: str | Path) -> str:

@@ -15,6 +15,7 @@ Two checks, both cheap next to loading:
 from __future__ import annotations
 
 import math
+import os
 import struct
 import zlib
 from pathlib import Path
@@ -181,3 +182,46 @@ def _check_compressed(fh, nbytes, order, path, limits, declared, inflated) -> tu
                         limits.check_bytes(str(path), declared, "its variables declare")
     fh.seek(left, 1)
     return declared, inflated
+
+
+def variable_names(path: str | Path) -> list[str]:
+    """The names of a .mat file's variables, read from their headers only (a compressed
+    variable is inflated just far enough to read its name).
+
+    Raises:
+        FormatError: not a readable .mat file, or a v7.3 (HDF5) file.
+    """
+    path = Path(path)
+    with open(path, "rb") as fh:
+        header = fh.read(HEADER_BYTES)
+        if len(header) < HEADER_BYTES or header[126:128] not in (b"IM", b"MI"):
+            return [name for name, _shape, _cls in variable_headers(path)]
+        if header[124:126] in (b"\x00\x02", b"\x02\x00"):
+            variable_headers(path)  # raises the v7.3 (HDF5) error
+        order = "<" if header[126:128] == b"IM" else ">"
+        size = os.fstat(fh.fileno()).st_size
+        names = []
+        while len(tag := fh.read(8)) == 8:
+            mdtype, nbytes = struct.unpack(order + "II", tag)
+            if mdtype >> 16:
+                continue
+            start = fh.tell()
+            body = fh.read(min(nbytes, 4096))
+            if mdtype == MI_COMPRESSED:
+                try:
+                    body = zlib.decompressobj().decompress(body, 4096)[8:]
+                except zlib.error:
+                    raise FormatError(f"{path}: a compressed variable is corrupt") from None
+            parsed = (
+                _parse_matrix_header(body, order) if mdtype in (MI_MATRIX, MI_COMPRESSED) else None
+            )
+            if parsed is None:
+                raise FormatError(f"{path}: not a readable MATLAB .mat file (bad variable header)")
+            names.append(parsed[0])
+            if start + nbytes > size:
+                raise FormatError(
+                    f"{path}: truncated .mat file: variable {parsed[0][:40]!r} needs "
+                    f"{nbytes} bytes, the file ends {size - start} bytes after its start"
+                )
+            fh.seek(start + nbytes + (0 if mdtype == MI_COMPRESSED else -nbytes % 8))
+    return names

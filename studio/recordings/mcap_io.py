@@ -20,6 +20,8 @@ from __future__ import annotations
 import io
 import json
 import os
+import struct
+import zlib
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -27,6 +29,7 @@ import lz4.frame  # type: ignore[import-untyped]
 import numpy as np
 import zstandard
 from mcap.data_stream import ReadDataStream
+from mcap.exceptions import EndOfFile, RecordLengthLimitExceeded
 from mcap.opcode import Opcode
 from mcap.records import Channel, Chunk, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
@@ -185,6 +188,10 @@ def read_recording(path: str | Path, limits: ReadLimits | None = None) -> Record
         raise FormatError(f"{path}: is a folder, not an MCAP file") from None
     except RecursionError:
         raise FormatError(f"{path}: JSON in the MCAP file is nested too deeply") from None
+    except (EndOfFile, RecordLengthLimitExceeded, struct.error):
+        raise FormatError(
+            f"{path}: unreadable or truncated MCAP file (a record runs past the end of the file)"
+        ) from None
     except Exception as exc:  # the mcap library raises many kinds on corrupt input
         raise FormatError(
             f"{path}: unreadable or truncated MCAP file ({type(exc).__name__}: {exc})"
@@ -193,7 +200,8 @@ def read_recording(path: str | Path, limits: ReadLimits | None = None) -> Record
 
 def _decompress(chunk: Chunk, where: str) -> bytes:
     """A chunk's records, decompressed to at most its declared ``uncompressed_size`` [bytes]
-    (a chunk that expands further is refused, so memory stays within what was checked)."""
+    (a chunk that expands further is refused, so memory stays within what was checked),
+    its checksum verified."""
     size = chunk.uncompressed_size
     if chunk.compression == "":
         data = chunk.data
@@ -211,6 +219,8 @@ def _decompress(chunk: Chunk, where: str) -> bytes:
             f"{where}: a chunk declares {size} bytes uncompressed but holds "
             f"{'more' if len(data) > size else len(data)}"
         )
+    if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
+        raise FormatError(f"{where}: a chunk's checksum does not match its data (corrupt file)")
     return data
 
 
@@ -239,7 +249,7 @@ def _chunk_records(data: bytes) -> Iterator[object]:
 def _records(stream, where: str, limits: ReadLimits, file_size: int) -> Iterator[object]:
     """Every record of the file in order, chunks decompressed within ``limits``."""
     used = 0
-    reader = StreamReader(stream, emit_chunks=True, record_size_limit=file_size)
+    reader = StreamReader(stream, emit_chunks=True, validate_crcs=True, record_size_limit=file_size)
     for record in reader.records:
         if not isinstance(record, Chunk):
             yield record

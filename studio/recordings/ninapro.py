@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from studio.errors import FormatError
+from studio.errors import FormatError, RecordingError
 from studio.gloves.library import load_glove_map, resolve_channel_columns
 from studio.gloves.sensor_map import SensorMap
 from studio.recordings.from_glove import recording_from_raw
@@ -142,6 +142,13 @@ def import_ninapro(
     glove = _numeric(data, "glove", path)
     if glove.ndim != 2 or glove.shape[0] == 0 or glove.shape[1] == 0:
         raise FormatError(f"{path}: 'glove' must be an (n, channels) array, got {glove.shape}")
+    bad = np.argwhere(~np.isfinite(glove))
+    if bad.size:
+        r, c = bad[0]
+        raise RecordingError(
+            f"{path}: 'glove' row {r + 1}, channel {c}: {glove[r, c]} is not a finite number "
+            f"({len(bad)} such value(s))"
+        )
     n = glove.shape[0]
     stimulus = _column(data, "restimulus", n, path)
     repetition = _column(data, "rerepetition", n, path)

@@ -30,6 +30,7 @@ from studio.recordings.dataset import unique_file_names
 from studio.recordings.duplicates import Duplicate, split_new
 from studio.recordings.importers import detect_format, import_path
 from studio.recordings.limits import ReadLimits
+from studio.recordings.mat_guard import variable_names
 from studio.recordings.mcap_io import write_recording
 from studio.recordings.recording import Recording
 from studio.recordings.staging import FILES_DIR, commit_batch
@@ -94,6 +95,12 @@ def _read(req: ImportRequest, work: Path, limit: int) -> list[Recording]:
     (work / "in").mkdir()
     path = copy_upload(req.file, work / "in", limit)
     fmt = detect_format(path) if req.format == "auto" else req.format
+    if fmt == "matcells":
+        raise UploadError(
+            f"{path.name}: not a NinaPro file (it has no 'glove' and 'restimulus' variables; "
+            f"variables in the file: {choices(variable_names(path)[:20]) or 'none'}); MATLAB "
+            "cell arrays are imported with 'studio import --format matcells'"
+        )
     if fmt not in UPLOAD_FORMATS:
         raise UploadError(
             f"{path.name}: format {fmt!r} cannot be uploaded; "
