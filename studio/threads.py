@@ -58,10 +58,27 @@ def blas_threads() -> int:
     return int(raw)
 
 
+def _release_openblas() -> None:
+    """Let the next thread set OpenBLAS's (process-wide) pool size.
+
+    threadpoolctl >= 3.6 lets only one "controlling" thread change it and silently ignores
+    the others until that thread lets go; this module's own count decides who sets it, and a
+    fit may start in one worker thread and the last one end in another.
+    """
+    try:
+        from threadpoolctl import OpenBLASController  # type: ignore[import-untyped]
+    except ImportError:  # an older threadpoolctl: no controlling thread
+        return
+    clear = getattr(OpenBLASController, "clear_controlling_thread", None)
+    if clear is not None:
+        clear(force=True)
+
+
 def _enter(limit: int) -> None:
     global _holders, _limiter
     with _lock:
         if _holders == 0:
+            _release_openblas()
             _limiter = _blas_controller().limit(limits=limit, user_api="blas")
         _holders += 1
 
@@ -71,7 +88,9 @@ def _leave() -> None:
     with _lock:
         _holders -= 1
         if _holders == 0 and _limiter is not None:
+            _release_openblas()
             _limiter.restore_original_limits()
+            _release_openblas()
             _limiter = None
 
 

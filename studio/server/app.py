@@ -11,7 +11,8 @@ Error contract: every error is JSON ``{"error": message, ...}``.
 - request validation (pydantic): 422, the message names the field(s).
 - HTTP errors of the framework (unknown route, wrong method): their status.
 - anything else is a bug: logged with its traceback and answered 500 with the exception's
-  type, never disguised as a client error.
+  type, never disguised as a client error (by :class:`BugMiddleware`, so the keep-alive
+  connection stays usable).
 """
 
 from __future__ import annotations
@@ -177,16 +178,44 @@ def _install_handlers(app: FastAPI) -> None:
             {"error": str(exc.detail)}, status_code=exc.status_code, headers=exc.headers
         )
 
-    @app.exception_handler(Exception)
-    async def bug(request: Request, exc: Exception) -> JSONResponse:
-        log.error("internal error on %s %s", request.method, request.url.path, exc_info=exc)
-        return JSONResponse(
-            {
-                "error": f"internal error ({type(exc).__name__}: {exc}); "
-                "this is a bug, please report it"
-            },
-            status_code=500,
-        )
+
+def _bug_response(exc: Exception) -> JSONResponse:
+    return JSONResponse(
+        {"error": f"internal error ({type(exc).__name__}: {exc}); this is a bug, please report it"},
+        status_code=500,
+    )
+
+
+class BugMiddleware:
+    """Pure ASGI middleware answering an unexpected exception with a logged 500 JSON.
+
+    Unlike an exception handler (Starlette re-raises after it answers, and the server then
+    closes the connection), the exception ends here: the keep-alive connection stays usable.
+    """
+
+    def __init__(self, app: Any) -> None:
+        self.app = app
+
+    async def __call__(self, scope: dict[str, Any], receive: Any, send: Any) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        started = False
+
+        async def tracked_send(message: dict[str, Any]) -> None:
+            nonlocal started
+            started = started or message["type"] == "http.response.start"
+            await send(message)
+
+        try:
+            await self.app(scope, receive, tracked_send)
+        except Exception as exc:  # noqa: BLE001 - a bug: logged, answered, never hidden
+            log.error(
+                "internal error on %s %s", scope.get("method"), scope.get("path"), exc_info=exc
+            )
+            if started:
+                raise  # half an answer is out: only closing the connection can end it
+            await _bug_response(exc)(scope, receive, send)
 
 
 def create_app(
@@ -251,6 +280,7 @@ def create_app(
     install_page(app)
     app.add_middleware(BodyLimitMiddleware, limit=state.max_upload_bytes)
     app.add_middleware(BodyDeadlineMiddleware, seconds=body_timeout)
+    app.add_middleware(BugMiddleware)  # outside the body guards: their 413/408 come first
     app.router.add_event_handler("shutdown", state.pool.close)
     if access is not None:  # outermost: a refused request is never read
         app.add_middleware(AccessMiddleware, policy=access)

@@ -12,7 +12,13 @@ from studio.hand.joints import FINGERS, JOINT_NAMES
 from studio.recordings.recording import Recording
 from studio.server.deps import State
 from studio.server.ingest import ImportRequest, import_upload
-from studio.server.schemas import RecordingDetail, RecordingInfo, RecordingList, UploadResult
+from studio.server.schemas import (
+    RecordingDetail,
+    RecordingInfo,
+    RecordingList,
+    UploadResult,
+    error_responses,
+)
 
 router = APIRouter(prefix="/api/recordings", tags=["recordings"])
 
@@ -30,7 +36,12 @@ def info(rec_id: str, rec: Recording) -> RecordingInfo:
     )
 
 
-@router.get("", response_model=RecordingList, summary="list the dataset's recordings")
+@router.get(
+    "",
+    response_model=RecordingList,
+    summary="list the dataset's recordings",
+    responses=error_responses(400),
+)
 def list_recordings(state: State) -> RecordingList:
     store = state.store
     with store.lock:
@@ -38,7 +49,12 @@ def list_recordings(state: State) -> RecordingList:
     return RecordingList(recordings=rows, labels=store.labels(), load_errors=store.load_errors)
 
 
-@router.get("/{rec_id}", response_model=RecordingDetail, summary="one recording with its arrays")
+@router.get(
+    "/{rec_id}",
+    response_model=RecordingDetail,
+    summary="one recording with its arrays",
+    responses=error_responses(400, 404, 422),
+)
 def get_recording(
     rec_id: str,
     state: State,
@@ -72,7 +88,10 @@ def _options(**fields) -> dict:
     response_model=UploadResult,
     status_code=201,
     summary="upload a recording (MCAP, CSV + sensor map, NinaPro .mat)",
-    responses={200: {"description": "nothing added: the dataset holds every recording already"}},
+    responses={
+        200: {"description": "nothing added: the dataset holds every recording already"},
+        **error_responses(400, 408, 413, 422),
+    },
 )
 def upload_recording(
     state: State,
@@ -142,7 +161,11 @@ def upload_recording(
     return UploadResult(added=rows, existing=existing)
 
 
-@router.delete("/{rec_id}", summary="delete a recording from the dataset folder")
+@router.delete(
+    "/{rec_id}",
+    summary="delete a recording from the dataset folder",
+    responses=error_responses(400, 404, 422),
+)
 def delete_recording(rec_id: str, state: State) -> dict:
     rec = state.store.delete(rec_id)
     state.events.publish("recording_deleted", id=rec_id, label=rec.label)

@@ -20,6 +20,7 @@ from studio.errors import FormatError
 from studio.gloves.library import shipped_glove_maps
 from studio.server.deps import State
 from studio.server.errors import NotFoundError
+from studio.server.schemas import error_responses
 from studio.spec import PARAM_BY_NAME, PARAMS, config_entry
 
 
@@ -81,7 +82,11 @@ def merge_presets(labels: list[str]) -> dict[str, str]:
     return presets
 
 
-@router.get("/api/config", summary="what the page's controls offer, and their defaults")
+@router.get(
+    "/api/config",
+    summary="what the page's controls offer, and their defaults",
+    responses=error_responses(400),
+)
 def config(state: State) -> dict[str, Any]:
     """Generated from ``studio.spec.PARAMS``: the page hard-codes no default or limit."""
     numeric = [p for p in PARAMS if not p.options]

@@ -38,6 +38,7 @@ from pydantic import BaseModel, Field
 from studio.errors import StudioError
 from studio.server.app import Extension
 from studio.server.deps import SESSION_HEADER, Session, State
+from studio.server.schemas import error_responses
 from studio.server.state import StudioState
 from studio.session_ids import DEFAULT_SESSION
 from studio.viewer import HandViewer
@@ -112,7 +113,12 @@ def origin_matches(origin: str, host: str, scheme: str) -> bool:
     return mine is not None and mine == _host_port(host, scheme)
 
 
-@router.get("/api/viewer", response_model=ViewerInfo, summary="the 3D viewer's URL for you")
+@router.get(
+    "/api/viewer",
+    response_model=ViewerInfo,
+    summary="the 3D viewer's URL for you",
+    responses=error_responses(400, 422),
+)
 def viewer_info(request: Request, state: State, session: Session) -> ViewerInfo:
     viewer: HandViewer | None = state.viewer
     if viewer is None or not viewer.running:
@@ -128,7 +134,7 @@ def viewer_info(request: Request, state: State, session: Session) -> ViewerInfo:
     "/api/viewer/state",
     response_model=ViewerState,
     summary="what your session's 3D hand shows (tests, benchmarks)",
-    responses={503: {"description": "the viewer is disabled"}},
+    responses=error_responses(400, 422, 503),
 )
 def viewer_state(state: State, session: Session) -> Any:
     viewer: HandViewer | None = state.viewer
