@@ -32,6 +32,7 @@ from live_server import (  # noqa: E402
     chromium,
     copy_dataset,
     move_slider,
+    studio_context,
     studio_server,
     viewer_state,
     wait_redraw,
@@ -154,7 +155,8 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         data = copy_dataset(REPO / "sessions" / "demo", Path(tmp) / "demo")
         with studio_server(data, sessions_dir=Path(tmp)) as live, chromium() as browser:
-            page = browser.new_page(viewport={"width": 1600, "height": 1000})
+            context = studio_context(browser, viewport={"width": 1600, "height": 1000})
+            page = context.new_page()
             page.goto(live.url + "/")
             page.wait_for_function("window.studio && window.studio.ready === true", timeout=30_000)
             slider_latency(page, 5)  # warm-up

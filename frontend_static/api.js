@@ -2,22 +2,84 @@
 // the #status line and busy buttons.
 
 const KEY = "studio-session";
+const CHANNEL = "studio-session-claims";
+const ID_RE = /^[A-Za-z0-9_-]{1,64}$/;
+/** How long a tab waits for the holder of a copied id to answer before it takes its own [ms]. */
+const CLAIM_GIVE_UP_MS = 10000;
 
-function makeSession() {
-  let id = null;
-  try {
-    id = sessionStorage.getItem(KEY);
-  } catch (_) { /* storage disabled: a fresh id per load */ }
-  if (!id || !/^[A-Za-z0-9_-]{1,64}$/.test(id)) {
-    const uuid = (crypto.randomUUID ? crypto.randomUUID()
-      : Array.from(crypto.getRandomValues(new Uint8Array(16)), (b) => b.toString(16).padStart(2, "0")).join(""));
-    id = uuid.replace(/-/g, "").slice(0, 32);
-    try { sessionStorage.setItem(KEY, id); } catch (_) { /* ignore */ }
-  }
-  return id;
+function newId() {
+  const uuid = (crypto.randomUUID ? crypto.randomUUID()
+    : Array.from(crypto.getRandomValues(new Uint8Array(16)), (b) => b.toString(16).padStart(2, "0")).join(""));
+  return uuid.replace(/-/g, "").slice(0, 32);
 }
 
-export const session = makeSession();
+/** The tab's session id: set by claimSession() before the page's first request. */
+export let session = null;
+
+/**
+ * Hold the Web Lock `name` for as long as this document lives. Resolves true once held,
+ * false when `ifAvailable` and another tab holds it; rejects with AbortError on `signal`.
+ */
+function holdLock(name, options) {
+  return new Promise((resolve, reject) => {
+    navigator.locks.request(name, options, (lock) => {
+      resolve(Boolean(lock));
+      return lock ? new Promise(() => {}) : undefined; // never released: the tab's own
+    }).catch(reject);
+  });
+}
+
+/**
+ * Make this tab's session id its own. The id lives in sessionStorage (a reload keeps it), but a
+ * duplicated tab (the browser's "Duplicate tab", window.open of the page) starts with a copy of
+ * it: every live tab holds a Web Lock named after its id and answers "mine" on a
+ * BroadcastChannel. A tab whose stored id is locked asks who holds it: an answer means a live
+ * tab has it (a duplicate: take a new id); the lock being granted means its holder has gone (a
+ * reload, whose old document released it). No timing guess decides between the two.
+ * Resolves to {session, copiedFrom}: the id the duplicate was copied from, else null.
+ */
+export async function claimSession() {
+  let id = null;
+  try { id = sessionStorage.getItem(KEY); } catch (_) { /* storage disabled: a fresh id per load */ }
+  if (!id || !ID_RE.test(id)) id = null;
+  let copiedFrom = null;
+  const canClaim = typeof BroadcastChannel === "function" && navigator.locks && navigator.locks.request;
+  if (id && canClaim) {
+    const name = `studio-session:${id}`;
+    if (!(await holdLock(name, { ifAvailable: true }))) {
+      const channel = new BroadcastChannel(CHANNEL);
+      const abort = new AbortController();
+      const answered = new Promise((resolve) => {
+        channel.onmessage = (ev) => {
+          if (ev.data && ev.data.type === "mine" && ev.data.id === id) resolve("duplicate");
+        };
+        setTimeout(() => resolve("duplicate"), CLAIM_GIVE_UP_MS); // a hung holder: do not share
+      });
+      const freed = holdLock(name, { signal: abort.signal }).then(() => "ours", () => "aborted");
+      channel.postMessage({ type: "who", id });
+      const verdict = await Promise.race([answered, freed]);
+      channel.close();
+      if (verdict !== "ours") {
+        abort.abort();
+        copiedFrom = id;
+        id = null;
+      }
+    }
+  }
+  if (!id) {
+    id = newId();
+    if (canClaim) await holdLock(`studio-session:${id}`, { ifAvailable: true });
+  }
+  try { sessionStorage.setItem(KEY, id); } catch (_) { /* ignore */ }
+  session = id;
+  if (canClaim) {
+    const channel = new BroadcastChannel(CHANNEL);
+    channel.onmessage = (ev) => {
+      if (ev.data && ev.data.type === "who" && ev.data.id === session) channel.postMessage({ type: "mine", id: session });
+    };
+  }
+  return { session: id, copiedFrom };
+}
 
 /** An HTTP error with the server's message (the JSON `error` field). */
 export class ApiError extends Error {
@@ -29,11 +91,12 @@ export class ApiError extends Error {
 }
 
 /**
- * Call the API. `json` sends a JSON body, `form` a FormData (multipart); GET otherwise.
+ * Call the API. `json` sends a JSON body, `form` a FormData (multipart); GET otherwise;
+ * `as` another session id than the tab's (a duplicated tab reading the library it forks).
  * Resolves to the parsed JSON; rejects with ApiError carrying the server's message.
  */
-export async function api(path, { method, json, form } = {}) {
-  const headers = { [KEY]: session };
+export async function api(path, { method, json, form, as } = {}) {
+  const headers = { [KEY]: as || session };
   let body;
   if (json !== undefined) {
     headers["content-type"] = "application/json";

@@ -1,7 +1,8 @@
 // Grasp Studio's page: start-up, the selection and slider controls, live refits (coalesced,
 // latest wins), the summary, the library, and the window.studio hooks of docs/web_contract.md.
 
-import { api, esc, fillSelect, session, setStatus, showError, withBusy } from "./api.js";
+import { api, claimSession, esc, fillSelect, session, setStatus, showError, withBusy } from "./api.js";
+import { CONTROL_HELP, METHOD_NAMES, naturalSort, plain } from "./help.js";
 import { afterPaint, BORDER, PlotGrid, ReplayTimeline } from "./plots.js";
 import { makeSource, Player, ViewerSocket } from "./player.js";
 import { initClassify, initReplay, initSessions, initUpload } from "./panels.js";
@@ -10,7 +11,10 @@ const $ = (id) => document.getElementById(id);
 
 // ------------------------------------------------------------------ the contract's hooks
 const studio = {
-  session,
+  session: null, // set once the tab has claimed its id (claimSession)
+  forkedFrom: null, // a duplicated tab: the session id it was copied from (its library forked)
+  restored: false, // the page's state came back from local storage (a reload)
+  unsaved: false, // the library changed since the last named save or load (leaving asks first)
   ready: false,
   redraws: 0,
   lastRedraw: null,
@@ -23,6 +27,8 @@ const studio = {
   viewerShown: null, // {clients, ms} once the viewer's iframe is shown
 };
 window.studio = studio;
+/** The plots' axis labels, [x, y] per subplot (for the tests: Bokeh draws them on a canvas). */
+studio.axisLabels = () => (ctx.grid ? ctx.grid.cells.map((c) => [[...c.fig.xaxis][0].axis_label, [...c.fig.yaxis][0].axis_label]) : []);
 
 // ------------------------------------------------------------------ shared page state
 const ctx = {
@@ -35,7 +41,10 @@ const ctx = {
   player: null,
   timeline: null,
   nSteps: null, // time steps N of the plotted model (its plot.steps), first /api/config's default
-  listeners: { library: [], recordings: [], selection: [] },
+  listeners: { library: [], recordings: [], selection: [], tab: [] },
+  // +1 when a request that changes the library starts and when it ends: a look's response
+  // carries the library only when no such request crossed it
+  libraryEpoch: 0,
 };
 
 /** The parameters on the sliders (and the method select); the others are under Advanced. */
@@ -68,6 +77,7 @@ ctx.focusRecording = () => {
   for (const [id, info] of ctx.recordings) if (info.label === grasp) return { id, chosen: false };
   return { id: null, chosen: false };
 };
+
 
 /** Decimals that show a step of `step` (0.05 -> 2). */
 function decimalsOf(step) {
@@ -137,7 +147,7 @@ ctx.setLibrary = (state = null, warning = null) => {
     const got = JSON.stringify(state);
     if (got !== libraryState) libraryWarning = ""; // a warning lasts while its library does
     libraryState = got;
-    ctx.library = { labels: [...state.grasps], spec: state.spec || null, demonstrations: state.demonstrations || {}, differs: [] };
+    ctx.library = { labels: naturalSort(state.grasps), spec: state.spec || null, demonstrations: state.demonstrations || {}, differs: [] };
   }
   if (warning !== null) libraryWarning = warning;
   warning = libraryWarning;
@@ -175,30 +185,29 @@ ctx.setLibrary = (state = null, warning = null) => {
 // ------------------------------------------------------------------ recordings and selection
 function fillSelection() {
   const gsel = $("grasp");
-  const rsel = $("recording");
   const oldG = gsel.value;
-  const oldR = rsel.value;
   fillSelect(gsel, ctx.labels.map((l) => [l, l]));
   if (ctx.labels.includes(oldG)) gsel.value = oldG;
-  const groups = new Map();
-  for (const [id, info] of ctx.recordings) {
-    if (!groups.has(info.label)) groups.set(info.label, []);
-    groups.get(info.label).push([id, info]);
-  }
-  const frag = document.createDocumentFragment();
-  frag.appendChild(new Option("all demonstrations of the grasp", ""));
-  for (const label of ctx.labels) {
-    const og = document.createElement("optgroup");
-    og.label = label;
-    for (const [id, info] of groups.get(label) || []) {
-      og.appendChild(new Option(`${id}  (${info.subject}, ${info.duration.toFixed(2)} s)`, id));
-    }
-    frag.appendChild(og);
-  }
-  rsel.replaceChildren(frag);
-  rsel.value = ctx.recordings.has(oldR) ? oldR : "";
-  gsel.disabled = rsel.disabled = ctx.labels.length === 0;
+  fillRecordings();
+  gsel.disabled = $("recording").disabled = ctx.labels.length === 0;
   selectionNote();
+}
+
+/** The Recording list: the chosen grasp's recordings only (natural order), or all of them. */
+function fillRecordings() {
+  const rsel = $("recording");
+  const grasp = $("grasp").value;
+  const oldR = rsel.value;
+  const mine = naturalSort([...ctx.recordings].filter(([, info]) => info.label === grasp), ([id]) => id);
+  const opts = [new Option(`all ${mine.length} demonstrations of ${grasp || "the grasp"}`, "")];
+  for (const [id, info] of mine) {
+    const o = new Option(`${id}  (${info.subject}, ${info.duration.toFixed(2)} s)`, id);
+    o.title = o.text;
+    opts.push(o);
+  }
+  rsel.replaceChildren(...opts);
+  rsel.value = mine.some(([id]) => id === oldR) ? oldR : "";
+  rsel.title = `${CONTROL_HELP.recording}\n${rsel.selectedOptions[0] ? rsel.selectedOptions[0].text : ""}`;
 }
 
 function selectionNote() {
@@ -221,7 +230,7 @@ function selectionNote() {
 ctx.refreshRecordings = async () => {
   const data = await api("/api/recordings");
   ctx.recordings = new Map(data.recordings.map((r) => [r.id, r]));
-  ctx.labels = data.labels;
+  ctx.labels = naturalSort(data.labels);
   fillSelection();
   dropStaleRecordings();
   for (const fn of ctx.listeners.recordings) fn(ctx);
@@ -279,6 +288,7 @@ async function runFit(job) {
   if (spinner.hidden) spinner.hidden = false;
   const body = fitBody();
   const key = selectionKey(body);
+  const epoch = ctx.libraryEpoch;
   const tSend = performance.now();
   let resp = null;
   try {
@@ -314,7 +324,9 @@ async function runFit(job) {
   // at once on the first fit, on a loaded session and on a new selection (new originals)
   scheduleHandUpdate(resp, body, !studio.ready || job.trigger === "load" || Boolean(plot.originals));
   showSummary(resp, body, tRecv - tSend);
-  ctx.setLibrary(resp.library); // unchanged by this look, but the parameters may now differ
+  // unchanged by this look, but the parameters may now differ; a look that crossed an Add,
+  // Fit all or load on the way may carry the library from before it: not shown then
+  ctx.setLibrary(epoch === ctx.libraryEpoch ? resp.library : null);
   studio.redraws += 1;
   studio.lastRedraw = {
     c: body.c,
@@ -473,12 +485,15 @@ async function fitAll() {
     bar.hidden = false;
     note.textContent = `fitting every grasp with ${paramsText(p)}…`;
     setStatus("Fitting every grasp of the dataset…", "busy");
+    ctx.libraryEpoch += 1;
     try {
       const resp = await api("/api/fit/all", { json: p });
+      ctx.libraryEpoch += 1;
       ctx.setLibrary(resp.library, "");
       note.textContent = `${resp.fitted} grasps fitted in ${Number(resp.seconds).toFixed(2)} s`;
       setStatus(`Library: ${resp.library.grasps.length} grasps fitted in ${Number(resp.seconds).toFixed(2)} s`, "ok");
     } catch (exc) {
+      ctx.libraryEpoch += 1;
       note.textContent = "fitting failed";
       throw exc;
     } finally {
@@ -499,9 +514,10 @@ async function addToLibrary() {
   await withBusy(btn, "add to library", async () => {
     const n = Number(btn.dataset.demonstrations || 0);
     setStatus(`Fitting ${grasp} on its ${n} demonstrations for the library…`, "busy");
+    ctx.libraryEpoch += 1;
     const resp = await api("/api/fit", {
       json: { ...ctx.params(), label: grasp, add_to_library: true, include_originals: false, grid: 2 },
-    });
+    }).finally(() => { ctx.libraryEpoch += 1; });
     ctx.setLibrary(resp.library, resp.library_reset ? RESTART_NOTE(resp.label) : null);
     const k = resp.recording_ids.length;
     setStatus(`Added ${resp.label} to the library (${k} demonstration${k === 1 ? "" : "s"}`
@@ -580,9 +596,11 @@ ctx.restore = (p, library) => {
   const notes = setParams(p);
   setIfOffered($("grasp"), p.grasp);
   if (p.recording && ctx.recordings.has(p.recording)) {
-    $("recording").value = p.recording;
     $("grasp").value = ctx.recordings.get(p.recording).label;
+    fillRecordings();
+    $("recording").value = p.recording;
   } else {
+    fillRecordings();
     $("recording").value = "";
   }
   selectionNote();
@@ -756,22 +774,96 @@ async function initViewer() {
 }
 
 // ------------------------------------------------------------------ layout
+const PLOT_GAP = 4; // px between subplots (style.css .plots-row)
+const FINGER_LABEL = 22; // px, the finger's name left of its row
+const FRAME_W = [60, 560];
+const FRAME_H = [60, 260];
+
+/** The subplots' plot-area size that fills #plots without overflowing its width: three
+ * coordinates per row, all five fingers (or the one chosen) over its height. */
 function plotSize() {
-  const box = $("plots").getBoundingClientRect();
-  const width = Math.max(box.width, 480);
-  const height = Math.max(window.innerHeight - box.top - 12, 520);
-  const fw = Math.floor((width - 26 - 3 * (BORDER.left + BORDER.right) - 3 * 4) / 3);
-  const fh = Math.floor((height - 24 - 5 * (BORDER.top + BORDER.bottom + 8)) / 5);
-  return { frameWidth: Math.min(Math.max(fw, 140), 340), frameHeight: Math.min(Math.max(fh, 78), 200) };
+  const box = $("plots");
+  const width = box.clientWidth;
+  const height = box.clientHeight;
+  const chrome = ctx.grid ? ctx.grid.chrome() : { x: BORDER.left + BORDER.right + 2, y: BORDER.top + BORDER.bottom + 2 };
+  const rows = $("plots").dataset.finger ? 1 : 5;
+  const clamp = (v, [lo, hi]) => Math.min(Math.max(v, lo), hi);
+  // 1 px spare per subplot: a fractional layout never tips the row over the edge
+  const fw = Math.floor((width - FINGER_LABEL - 3 * PLOT_GAP - 3 * (chrome.x + 1)) / 3);
+  const fhFree = Math.floor((height - rows * (chrome.y + PLOT_GAP + 1)) / rows);
+  const fh = rows === 1 ? Math.min(fhFree, Math.round(fw * 0.9)) : fhFree;
+  return { frameWidth: clamp(fw, FRAME_W), frameHeight: clamp(fh, FRAME_H) };
 }
 
-function initTabs() {
-  for (const tab of document.querySelectorAll(".tab")) {
-    tab.addEventListener("click", () => {
-      for (const t of document.querySelectorAll(".tab")) t.classList.toggle("active", t === tab);
-      for (const p of document.querySelectorAll(".panel")) {
-        p.classList.toggle("active", p.dataset.panel === tab.dataset.tab);
+/** Refit the subplots to #plots (a resized window, a chosen finger); coalesced per frame. */
+const layout = { scheduled: false, running: false, again: false };
+studio.layout = { resizes: 0, width: 0, height: 0, frameWidth: 0, frameHeight: 0 };
+
+function scheduleLayout() {
+  if (layout.scheduled || !ctx.grid || !ctx.grid.cells.length) return;
+  layout.scheduled = true;
+  requestAnimationFrame(async () => {
+    layout.scheduled = false;
+    if (layout.running) { layout.again = true; return; }
+    layout.running = true;
+    try {
+      // twice at most: the first pass may change the drawn borders (tick labels), the second
+      // fits them
+      for (let pass = 0; pass < 2; pass++) {
+        if (!(await ctx.grid.resize(plotSize()))) break;
       }
+    } finally {
+      layout.running = false;
+    }
+    const box = $("plots");
+    Object.assign(studio.layout, { resizes: studio.layout.resizes + 1, width: box.clientWidth,
+      height: box.clientHeight, ...ctx.grid.size });
+    if (layout.again) { layout.again = false; scheduleLayout(); }
+  });
+}
+
+function initLayout() {
+  new ResizeObserver(scheduleLayout).observe($("plots"));
+  const pick = $("finger-pick");
+  pick.addEventListener("change", () => {
+    const f = pick.value;
+    const box = $("plots");
+    if (f) box.dataset.finger = f; else delete box.dataset.finger;
+    for (const row of box.querySelectorAll(".plots-row")) row.hidden = Boolean(f) && row.dataset.finger !== f;
+    scheduleLayout();
+  });
+}
+
+/** Show a tool tab (ARIA tabs: the chosen tab selected and focusable, its panel shown). */
+ctx.openTab = (name, focus = false) => {
+  const tabs = [...document.querySelectorAll(".tab")];
+  const tab = tabs.find((t) => t.dataset.tab === name) || tabs[0];
+  for (const t of tabs) {
+    const on = t === tab;
+    t.classList.toggle("active", on);
+    t.setAttribute("aria-selected", String(on));
+    t.tabIndex = on ? 0 : -1;
+  }
+  for (const p of document.querySelectorAll(".panel")) {
+    const on = p.dataset.panel === tab.dataset.tab;
+    p.classList.toggle("active", on);
+    p.hidden = !on;
+  }
+  if (focus) tab.focus();
+  for (const fn of ctx.listeners.tab || []) fn(tab.dataset.tab);
+};
+
+function initTabs() {
+  const tabs = [...document.querySelectorAll(".tab")];
+  for (const tab of tabs) {
+    tab.addEventListener("click", () => ctx.openTab(tab.dataset.tab));
+    tab.addEventListener("keydown", (ev) => {
+      const i = tabs.indexOf(tab);
+      const to = { ArrowRight: i + 1, ArrowLeft: i - 1, Home: 0, End: tabs.length - 1 }[ev.key];
+      if (to === undefined) return;
+      ev.preventDefault();
+      ev.stopPropagation(); // not the player's step keys
+      ctx.openTab(tabs[(to + tabs.length) % tabs.length].dataset.tab, true);
     });
   }
 }
@@ -790,6 +882,7 @@ function initControls() {
   });
   $("grasp").addEventListener("change", (ev) => {
     $("recording").value = "";
+    fillRecordings();
     selectionNote();
     ctx.requestFit("grasp", eventTime(ev));
     if (ctx.player.state.mode === "recording") loadRecordingSource();
@@ -797,6 +890,7 @@ function initControls() {
   $("recording").addEventListener("change", (ev) => {
     const id = $("recording").value;
     if (id && ctx.recordings.has(id)) $("grasp").value = ctx.recordings.get(id).label;
+    fillRecordings();
     selectionNote();
     ctx.requestFit("recording", eventTime(ev));
     if (ctx.player.state.mode === "recording") loadRecordingSource();
@@ -820,7 +914,6 @@ function stepOf(def, points) {
   return span > 1000 ? "any" : niceStep(span / points);
 }
 
-const METHOD_NAMES = { fce: "fce (fuzzy c-elliptotypes)", gk: "gk (Gustafson-Kessel)", fcm: "fcm (fuzzy c-means)" };
 const GROUP_NOTES = {
   model: "the TS model of each finger",
   library: "how demonstrations make one grasp model",
@@ -837,7 +930,7 @@ function setupSlider(def) {
   el.max = String(def.max);
   el.step = String(step);
   el.dataset.decimals = String(d);
-  const tip = `${def.help}; the server accepts ${rangeText(def)}, default ${fmtValue(def.default)}`;
+  const tip = plain(def.name, `${def.help}; the server accepts ${rangeText(def)}, default ${fmtValue(def.default)}`);
   el.title = tip;
   el.parentElement.querySelector("label").title = tip;
   setNumber(def, el, def.default);
@@ -847,8 +940,8 @@ function setupSlider(def) {
 function makeControl(def) {
   const wrap = document.createElement("label");
   wrap.className = "field adv-field";
-  wrap.title = `${def.help}${def.options ? "" : `; the server accepts ${rangeText(def)}`}`
-    + `; default ${fmtValue(def.default)}`;
+  wrap.title = plain(def.name, `${def.help}${def.options ? "" : `; the server accepts ${rangeText(def)}`}`
+    + `; default ${fmtValue(def.default)}`);
   if (def.only_for) wrap.dataset.onlyFor = def.only_for;
   const name = document.createElement("span");
   name.className = "adv-name";
@@ -896,7 +989,8 @@ function applyConfig(cfg) {
       el = $("method");
       fillSelect(el, def.options.map((m) => [m, METHOD_NAMES[m] || m]), false);
       el.value = String(def.default);
-      el.title = def.help;
+      el.title = plain("method", def.help);
+      el.parentElement.title = el.title;
     } else {
       const made = makeControl(def);
       el = made.el;
@@ -923,16 +1017,145 @@ function applyConfig(cfg) {
   showSliderValues();
 }
 
+// ------------------------------------------------------------------ no lost work
+// The page's state (every parameter, the selection, the tool settings, the open tab, Advanced)
+// is kept in localStorage under the tab's session id, written a moment after each change and
+// when the page is left; a reload (same session id) restores it, the library comes back from
+// the server's session (GET /api/models). Leaving with a library changed since the last named
+// save or load asks first (beforeunload).
+const STATE_PREFIX = "studio-state:";
+const STATE_KEEP = 30; // states of other (closed) tabs kept, newest first
+const SAVE_DELAY_MS = 400;
+const persist = { timer: 0, savedKey: null, enabled: false };
+const stateKey = (id) => STATE_PREFIX + id;
+const libraryKey = () => JSON.stringify([ctx.library.labels, ctx.library.spec, ctx.library.demonstrations]);
+
+function readState(id) {
+  try {
+    const got = JSON.parse(localStorage.getItem(stateKey(id)) || "null");
+    return got && got.v === 1 && got.params ? got : null;
+  } catch (_) {
+    return null;
+  }
+}
+
+function saveStateNow() {
+  clearTimeout(persist.timer);
+  persist.timer = 0;
+  if (!persist.enabled) return;
+  const active = document.querySelector(".tab.active");
+  const state = { v: 1, at: Date.now(), params: ctx.pageParams(), advanced: $("advanced").open,
+    tab: active ? active.dataset.tab : "classify", finger: $("finger-pick").value, saved: persist.savedKey };
+  try {
+    localStorage.setItem(stateKey(session), JSON.stringify(state));
+    pruneStates();
+  } catch (_) { /* storage full or disabled: the server session still has the library */ }
+}
+
+/** Forget the states of all but the STATE_KEEP newest sessions. */
+function pruneStates() {
+  const keys = [];
+  for (let i = 0; i < localStorage.length; i++) {
+    const k = localStorage.key(i);
+    if (k && k.startsWith(STATE_PREFIX)) keys.push(k);
+  }
+  if (keys.length <= STATE_KEEP) return;
+  const at = (k) => { try { return JSON.parse(localStorage.getItem(k)).at || 0; } catch (_) { return 0; } };
+  keys.sort((a, b) => at(b) - at(a)).slice(STATE_KEEP).forEach((k) => localStorage.removeItem(k));
+}
+
+/** Save a moment after the last change (a slider drag writes once, after it). */
+ctx.saveState = () => {
+  if (!persist.enabled) return;
+  clearTimeout(persist.timer);
+  persist.timer = setTimeout(saveStateNow, SAVE_DELAY_MS);
+};
+
+/** The library as it is now was saved (or loaded) under a name: leaving loses nothing. */
+ctx.markSaved = () => {
+  persist.savedKey = libraryKey();
+  showUnsaved();
+  ctx.saveState();
+};
+
+function showUnsaved() {
+  studio.unsaved = ctx.library.labels.length > 0 && libraryKey() !== persist.savedKey;
+  const card = $("library-card");
+  if (card.classList.contains("unsaved") !== studio.unsaved) card.classList.toggle("unsaved", studio.unsaved);
+}
+
+function initPersistence() {
+  for (const type of ["change", "input"]) document.addEventListener(type, ctx.saveState, { passive: true });
+  $("advanced").addEventListener("toggle", ctx.saveState);
+  ctx.listeners.tab.push(ctx.saveState);
+  ctx.listeners.library.push(() => { showUnsaved(); ctx.saveState(); });
+  window.addEventListener("pagehide", saveStateNow);
+  window.addEventListener("beforeunload", (ev) => {
+    saveStateNow();
+    if (!studio.unsaved) return undefined;
+    ev.preventDefault();
+    ev.returnValue = ""; // the browser asks: "Leave site? Changes you made may not be saved."
+    return "";
+  });
+}
+
+/** A duplicated tab: take over the first tab's page state and a copy of its library. */
+async function forkSession(from) {
+  const state = readState(from);
+  if (state) {
+    try { localStorage.setItem(stateKey(session), JSON.stringify({ ...state, at: Date.now() })); } catch (_) { /* ignore */ }
+  }
+  const models = await api("/api/models", { as: from });
+  if (!models.library.grasps.length) return 0;
+  const doc = await api("/api/models/export", { as: from });
+  const form = new FormData();
+  form.append("file", new Blob([JSON.stringify(doc)], { type: "application/json" }), "library.json");
+  const got = await api("/api/models/import", { form });
+  return got.library.grasps.length;
+}
+
+// ------------------------------------------------------------------ plain words
+const INTRO_SEEN = "studio-intro-seen";
+
+function initIntro() {
+  const dlg = $("intro");
+  const open = () => { if (!dlg.open) dlg.showModal(); };
+  $("intro-open").addEventListener("click", open);
+  dlg.addEventListener("close", () => {
+    try { localStorage.setItem(INTRO_SEEN, "1"); } catch (_) { /* ignore */ }
+  });
+  let seen = false;
+  try { seen = localStorage.getItem(INTRO_SEEN) === "1"; } catch (_) { /* ignore */ }
+  if (!seen) open();
+}
+
+/** A tooltip on every fixed control (the generated ones get theirs from /api/config). */
+function applyHelp() {
+  for (const [id, text] of Object.entries(CONTROL_HELP)) {
+    const el = $(id);
+    if (!el) continue;
+    if (!el.title || el.title.length < text.length) el.title = text;
+    const label = el.closest("label");
+    if (label && !label.title) label.title = text;
+  }
+}
+
 // ------------------------------------------------------------------ start-up
 async function main() {
   setStatus("Loading…", "busy");
+  const claim = await claimSession();
+  studio.session = claim.session;
+  studio.forkedFrom = claim.copiedFrom;
   initTabs();
+  initIntro();
+  applyHelp();
   if (!window.Bokeh || !window.Bokeh.Plotting) {
     setStatus("BokehJS did not load (/vendor/bokeh.min.js, /vendor/bokeh-api.min.js): the plots cannot be drawn", "error");
     return;
   }
   if (Bokeh.set_log_level) Bokeh.set_log_level("warn");
   ctx.grid = new PlotGrid($("plots"), plotSize());
+  initLayout();
   ctx.timeline = new ReplayTimeline($("replay-plot"));
   ctx.player = new Player({
     state: studio.player,
@@ -946,6 +1169,11 @@ async function main() {
   ctx.player.onModeChange = (mode) => { if (mode === "recording") loadRecordingSource(); };
   initControls();
 
+  let forked = null;
+  if (claim.copiedFrom) {
+    // before the start-up reads the library: the copy must be in this tab's session first
+    forked = await forkSession(claim.copiedFrom).catch((exc) => { showError(exc, "copying the library"); return null; });
+  }
   let cfg;
   let models;
   try {
@@ -953,7 +1181,7 @@ async function main() {
       api("/api/config"),
       api("/api/models").catch(() => null),
       ctx.refreshRecordings(),
-      ctx.grid.build(),
+      ctx.grid.build().then(scheduleLayout),
     ]);
   } catch (exc) {
     showError(exc, "start-up");
@@ -966,14 +1194,40 @@ async function main() {
   initReplay(ctx);
   initUpload(ctx);
   initSessions(ctx);
+  const saved = readState(session);
+  persist.savedKey = saved ? saved.saved : null;
   ctx.setLibrary(models && models.library ? models.library : { grasps: [], spec: null, demonstrations: {} });
+  if (!saved) persist.savedKey = libraryKey(); // what the session starts with is nothing to lose
+  showUnsaved();
+  applyHelp();
   initViewer();
   if (!ctx.labels.length) {
+    persist.enabled = true;
+    initPersistence();
     setStatus("The dataset has no recordings: upload some in the Upload tab", "info");
     return;
   }
-  setStatus(`Fitting ${ctx.selection().grasp}…`, "busy");
-  ctx.requestFit("start");
+  if (saved) {
+    // a reload (or a duplicated tab): the page as it was left
+    $("advanced").open = Boolean(saved.advanced);
+    if (saved.finger && [...$("finger-pick").options].some((o) => o.value === saved.finger)) {
+      $("finger-pick").value = saved.finger;
+      $("finger-pick").dispatchEvent(new Event("change"));
+    }
+    ctx.openTab(saved.tab || "classify");
+    setStatus(`Restoring your last state: ${paramsText(saved.params)}…`, "busy");
+    ctx.restore(saved.params, null);
+    studio.restored = true;
+  } else {
+    setStatus(`Fitting ${ctx.selection().grasp}…`, "busy");
+    ctx.requestFit("start");
+  }
+  persist.enabled = true;
+  initPersistence();
+  if (claim.copiedFrom) {
+    setStatus(`This tab is a copy of another: it has its own session now`
+      + `${forked ? ` (with a copy of its library: ${forked} grasps)` : ""}`, "info");
+  }
 }
 
 main().catch((exc) => showError(exc, "start-up"));

@@ -3,6 +3,7 @@
 import { api, esc, fillSelect, setStatus, showError, withBusy } from "./api.js";
 import { FINGER_COLOR, FINGERS } from "./plots.js";
 import { makeSource } from "./player.js";
+import { CONTROL_HELP, FEATURE_NAMES, mergeText, NORM_NAMES } from "./help.js";
 
 const $ = (id) => document.getElementById(id);
 
@@ -47,17 +48,23 @@ export function initClassify(ctx) {
   // "" = the library's own (its spec's norm / features, set under Advanced when fitting)
   const libraryOption = (name) => ["", `library's${ctx.library.spec ? ` (${ctx.library.spec[name]})` : ""}`];
   const fillRecognition = () => {
-    fillSelect(norm, [libraryOption("norm"), ...cfg.choices.norm.map((n) => [n, n])]);
-    fillSelect(features, [libraryOption("features"), ...cfg.choices.features.map((n) => [n, n])]);
+    fillSelect(norm, [libraryOption("norm"), ...cfg.choices.norm.map((n) => [n, NORM_NAMES[n] || n])]);
+    fillSelect(features, [libraryOption("features"), ...cfg.choices.features.map((n) => [n, FEATURE_NAMES[n] || n])]);
   };
   fillRecognition();
-  norm.title = helpOf("norm");
-  features.title = helpOf("features");
+  norm.title = `${CONTROL_HELP["classify-norm"]}\n${helpOf("norm")}`;
+  features.title = `${CONTROL_HELP["classify-features"]}\n${helpOf("features")}`;
   inSample.checked = false;
   $("classify-in-sample-label").title = IN_SAMPLE_HELP;
   inSample.title = IN_SAMPLE_HELP;
   const presets = cfg.merge_presets || { none: "" };
-  fillSelect(merge, Object.entries(presets).map(([name, value]) => [value, name]));
+  fillSelect(merge, Object.entries(presets).map(([name, value]) => [value, mergeText(name, value)]));
+  const showMerge = () => {
+    const o = merge.selectedOptions[0];
+    merge.title = `${CONTROL_HELP["classify-merge"]}\n${o ? o.text : ""}`;
+  };
+  merge.addEventListener("change", showMerge);
+  showMerge();
   fillSelect($("classify-format"), formatOptions(cfg));
   fillSelect($("classify-map"), mapOptions(cfg));
   const source = () => document.querySelector('input[name="classify-source"]:checked').value;
@@ -83,8 +90,9 @@ export function initClassify(ctx) {
       li.dataset.norm = String(r.norm);
       li.dataset.confidence = String(r.confidence);
       const conf = Number.isFinite(Number(r.confidence)) && r.confidence !== null ? Number(r.confidence) : 0;
-      li.innerHTML = `<span class="rank">${i + 1}</span><span class="name">${esc(r.grasp)}`
-        + `${isTrue(r.grasp) ? ' <span class="badge">true</span>' : ""}</span>`
+      // the badge stays in view: only the name is cut (the row's tooltip names it in full)
+      li.innerHTML = `<span class="rank">${i + 1}</span><span class="name"><span class="nm">${esc(r.grasp.split("+").join(" + "))}</span>`
+        + `${isTrue(r.grasp) ? '<span class="badge">true</span>' : ""}</span>`
         + `<span class="bar"><span style="width:${(100 * conf).toFixed(1)}%"></span></span>`
         + `<span class="conf mono">${fmtPercent(r.confidence)}</span>`
         + `<span class="val mono">${fmtNorm(r.norm)}</span>`;
@@ -385,6 +393,7 @@ export function initSessions(ctx) {
       json: { name: nm, parameters: ctx.pageParams(), overwrite: $("session-overwrite").checked },
     });
     const ng = (res.grasps || []).length;
+    ctx.markSaved();
     setStatus(`Saved session ${res.name || nm} (${ng} grasp${ng === 1 ? "" : "s"})`, "ok");
     await refresh();
   }));
@@ -393,10 +402,13 @@ export function initSessions(ctx) {
     const nm = name.value.trim();
     if (!nm) { setStatus("Give the name of a saved session to load (or pick one in the list)", "error"); return; }
     setStatus(`Loading session ${nm}…`, "busy");
-    const res = await api(`/api/sessions/${encodeURIComponent(nm)}/load`, { method: "POST" });
+    ctx.libraryEpoch += 1;
+    const res = await api(`/api/sessions/${encodeURIComponent(nm)}/load`, { method: "POST" })
+      .finally(() => { ctx.libraryEpoch += 1; });
     const labels = res.grasps;
     const models = await api("/api/models"); // the loaded library's parameters
     const notes = ctx.restore(res.parameters, models.library);
+    ctx.markSaved();
     const missing = res.missing_recordings || [];
     setStatus(`Loaded session ${nm}: ${labels.length} grasp${labels.length === 1 ? "" : "s"}`
       + (missing.length ? ` (${missing.length} recordings missing from the dataset)` : "")

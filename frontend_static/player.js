@@ -358,6 +358,10 @@ export class Player {
     const st = this.state;
     const src = this.sources[st.mode];
     this.els.readout.textContent = `step ${st.x.toFixed(2)} / ${this.nSteps} · ${(st.t || 0).toFixed(2)} s`;
-    this.els.source.textContent = src ? `${st.mode}: ${src.name}` : `${st.mode}: ${this.notes[st.mode]}`;
+    const text = src ? `${st.mode}: ${src.name}` : `${st.mode}: ${this.notes[st.mode]}`;
+    if (this.els.source.textContent !== text) {
+      this.els.source.textContent = text;
+      this.els.source.title = text; // cut with an ellipsis in a narrow player: named in full here
+    }
   }
 }

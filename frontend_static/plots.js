@@ -9,7 +9,8 @@ export const COORDS = ["x", "y", "z"];
 const RED = "#d62728";
 const BLUE = "#1f4fbf";
 const MM = 1000; // the API's metres, plotted in millimetres
-export const BORDER = { left: 46, right: 10, top: 8, bottom: 22 };
+// the figures' minimum borders around the plot area (the axis labels need the left and bottom)
+export const BORDER = { left: 58, right: 10, top: 6, bottom: 34 };
 
 /** Resolve after the paint that follows the current frame: two requestAnimationFrames. */
 export function afterPaint() {
@@ -19,6 +20,10 @@ export function afterPaint() {
 function styleFigure(fig) {
   for (const axis of [...fig.xaxis, ...fig.yaxis]) {
     axis.major_label_text_font_size = "9px";
+    axis.axis_label_text_font_size = "10px";
+    axis.axis_label_text_font_style = "normal";
+    axis.axis_label_text_color = "#3b4652";
+    axis.axis_label_standoff = 2;
     axis.axis_line_color = "#9aa3ad";
     axis.major_tick_line_color = "#9aa3ad";
     axis.minor_tick_line_color = null;
@@ -28,6 +33,9 @@ function styleFigure(fig) {
   for (const grid of [...fig.xgrid, ...fig.ygrid]) grid.grid_line_color = "#edf0f3";
   fig.outline_line_color = "#d5dae0";
 }
+
+/** The x axis label: the normalised time steps 1..N. */
+const xLabel = (n) => `time step (1..${n})`;
 
 function frameBox(view, fallback) {
   try {
@@ -66,15 +74,11 @@ export class PlotGrid {
   async build() {
     const P = Bokeh.Plotting;
     const frag = document.createDocumentFragment();
-    const head = document.createElement("div");
-    head.className = "plots-head";
-    head.innerHTML = `<span></span>${COORDS.map((c) => `<span>${c} [mm]</span>`).join("")}`;
-    frag.appendChild(head);
-    this.head = head;
     const shows = [];
     for (let f = 0; f < FINGERS.length; f++) {
       const row = document.createElement("div");
       row.className = "plots-row";
+      row.dataset.finger = FINGERS[f];
       const label = document.createElement("div");
       label.className = "finger-label";
       label.textContent = FINGERS[f];
@@ -106,6 +110,8 @@ export class PlotGrid {
           min_border_bottom: BORDER.bottom,
           x_range,
           y_range,
+          x_axis_label: xLabel(33),
+          y_axis_label: `${FINGERS[f]} ${COORDS[k]} [mm]`,
           title: null,
           tools: "",
           toolbar_location: null,
@@ -157,7 +163,55 @@ export class PlotGrid {
       cell[key] = await P.show(fig, host);
     }));
     await afterPaint();
+    this.unfocusable();
     this.measure();
+  }
+
+  /** Take the figures' drawing areas out of the tab order: they offer nothing to do by key. */
+  unfocusable() {
+    const out = (root) => {
+      for (const el of root.querySelectorAll("[tabindex], canvas")) {
+        if (el.getAttribute("tabindex") !== "-1") el.setAttribute("tabindex", "-1");
+      }
+      for (const el of root.querySelectorAll("*")) if (el.shadowRoot) out(el.shadowRoot);
+    };
+    out(this.container);
+  }
+
+  /** The frames' widths and heights [px] now (plot area, what a resize sets). */
+  get size() {
+    return { frameWidth: this.frameWidth, frameHeight: this.frameHeight };
+  }
+
+  /**
+   * The borders each subplot adds around its plot area [px], as drawn (the axis labels and
+   * tick labels decide them): {x, y}; the configured minimum borders before the first paint.
+   */
+  chrome() {
+    const cell = this.cells[0];
+    if (cell && cell.el.offsetWidth > 0 && cell.box) {
+      return { x: cell.el.offsetWidth - this.frameWidth, y: cell.el.offsetHeight - this.frameHeight };
+    }
+    return { x: BORDER.left + BORDER.right + 2, y: BORDER.top + BORDER.bottom + 2 };
+  }
+
+  /**
+   * Give every subplot a new plot-area size (a resized window): the figures lay out again,
+   * then the frames are measured and the cursors placed. Resolves after the paint.
+   */
+  async resize({ frameWidth, frameHeight }) {
+    if (frameWidth === this.frameWidth && frameHeight === this.frameHeight) return false;
+    this.frameWidth = frameWidth;
+    this.frameHeight = frameHeight;
+    for (const cell of this.cells) {
+      cell.fig.setv({ frame_width: frameWidth, frame_height: frameHeight });
+      cell.over.setv({ frame_width: frameWidth, frame_height: frameHeight });
+    }
+    await Promise.all([this.painted(true), afterPaint()]);
+    await afterPaint();
+    this.unfocusable();
+    this.measure();
+    return true;
   }
 
   /** Read each subplot's frame (plot-area) box and place its cursor line. */
@@ -173,10 +227,6 @@ export class PlotGrid {
       ov.left = `${cell.box.left}px`;
       ov.top = `${cell.box.top}px`;
     }
-    const heads = this.head ? this.head.children : [];
-    for (let k = 0; k < COORDS.length && k + 1 < heads.length; k++) {
-      heads[k + 1].style.width = `${this.cells[k].el.offsetWidth}px`;
-    }
     this.moveCursor(this.cursorX);
   }
 
@@ -191,6 +241,10 @@ export class PlotGrid {
     this.xStart = steps[0] - 0.4;
     this.xEnd = steps[n - 1] + 0.4;
     const demos = plot.originals;
+    if (n !== this.labelledSteps) {
+      this.labelledSteps = n;
+      for (const cell of this.cells) for (const axis of cell.fig.xaxis) axis.axis_label = xLabel(n);
+    }
     for (let f = 0; f < FINGERS.length; f++) {
       for (let k = 0; k < COORDS.length; k++) {
         const cell = this.cells[f * 3 + k];

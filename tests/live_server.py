@@ -131,6 +131,18 @@ def chromium() -> Iterator:
             browser.close()
 
 
+INTRO_SEEN = "try { localStorage.setItem('studio-intro-seen', '1'); } catch (e) {}"
+"""Init script: the first-visit introduction counts as seen (its modal dialog would take the
+clicks of a test that is about something else)."""
+
+
+def studio_context(browser, **kwargs):
+    """A new browser context whose pages skip the first-visit introduction."""
+    context = browser.new_context(**kwargs)
+    context.add_init_script(INTRO_SEEN)
+    return context
+
+
 def copy_dataset(source: Path, dest: Path) -> Path:
     """A writable copy of a dataset folder (uploads from the page land in it)."""
     shutil.copytree(source, dest)

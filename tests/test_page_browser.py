@@ -6,8 +6,12 @@ that many time centres; playing backward moves the 3D hand; classify ranks the f
 models with the true grasp of a held-out demonstration first; two tabs keep their own state.
 Exploring is not training: a slider refit leaves the library as it is, and only Add to
 library / Fit all grasps change it; a library recording classified after Fit all comes out
-held out; the parameter controls are generated from /api/config. A screenshot of the page is
-kept in ``test-artifacts/``.
+held out; the parameter controls are generated from /api/config. Any screen: at 1024x768,
+1280x720, 1440x900 and 1920x1080 no plot is cut and every control can be scrolled to, and the
+plots follow a resized window (screenshots ``test-artifacts/page-WxH.png``). A duplicated tab
+gets its own session with a copy of the library; a reload restores the page and leaving unsaved
+work asks first; plain words (introduction, tooltips, axis labels, merge presets, natural
+order); keyboard order, ARIA tabs and axe-core. Screenshots are kept in ``test-artifacts/``.
 """
 
 from __future__ import annotations
@@ -19,12 +23,14 @@ import numpy as np
 import pytest
 from live_server import (
     ARTIFACTS,
+    MOVE_SLIDER,
     REPO,
     chromium,
     copy_dataset,
     move_slider,
     page_api,
     require_browser,
+    studio_context,
     studio_server,
     viewer_state,
     wait_redraw,
@@ -52,7 +58,7 @@ def browser(server):
 
 @pytest.fixture()
 def page(browser, server):
-    context = browser.new_context(viewport={"width": 1600, "height": 1000})
+    context = studio_context(browser, viewport={"width": 1600, "height": 1000})
     pg = context.new_page()
     errors: list[str] = []
     pg.on("pageerror", lambda exc: errors.append(str(exc)))
@@ -178,7 +184,7 @@ def test_classify_ranks_the_true_grasp_of_a_held_out_demo_first(page, tmp_path):
 
 
 def test_two_tabs_keep_their_own_state(browser, server):
-    context = browser.new_context(viewport={"width": 1400, "height": 900})
+    context = studio_context(browser, viewport={"width": 1400, "height": 900})
     a, b = context.new_page(), context.new_page()
     for pg in (a, b):
         pg.goto(server.url + "/")
@@ -339,6 +345,13 @@ def fit_all(pg) -> None:
 
 
 def select_recording(pg, rec_id: str) -> None:
+    """Choose a recording as a user does: its grasp first (the Recording list offers the
+    chosen grasp's recordings only), then the recording."""
+    grasp = rec_id.split("__")[0]
+    if pg.locator("#grasp").input_value() != grasp:
+        before = pg.evaluate("window.studio.redraws")
+        pg.select_option("#grasp", grasp)
+        wait_redraw(pg, before)
     before = pg.evaluate("window.studio.redraws")
     pg.select_option("#recording", rec_id)
     wait_redraw(pg, before)
@@ -491,7 +504,7 @@ def test_a_new_parameter_of_the_config_gets_a_control_without_a_page_edit(browse
         "max": 1.0,
         "min_open": False,
     }
-    context = browser.new_context(viewport={"width": 1400, "height": 900})
+    context = studio_context(browser, viewport={"width": 1400, "height": 900})
     pg = context.new_page()
     sent = []
 
@@ -518,3 +531,343 @@ def test_a_new_parameter_of_the_config_gets_a_control_without_a_page_edit(browse
     assert extra["help"] in box.locator("xpath=..").get_attribute("title")
     assert sent and sent[0]["zeta"] == 0.25
     context.close()
+
+
+# ------------------------------------------------------------------- any screen
+SIZES = [(1024, 768), (1280, 720), (1440, 900), (1920, 1080)]
+LAYOUT_SETTLED = (
+    "window.studio.layout.resizes > 0"
+    " && window.studio.layout.width === document.getElementById('plots').clientWidth"
+    " && window.studio.layout.height === document.getElementById('plots').clientHeight"
+)
+PLOTS_FIT = """() => {
+  const box = document.getElementById('plots').getBoundingClientRect();
+  const out = [];
+  for (const el of document.querySelectorAll('#plots .plot')) {
+    if (!el.checkVisibility()) continue;
+    const r = el.getBoundingClientRect();
+    if (r.left < box.left - 0.5 || r.right > box.right + 0.5) {
+      out.push(`${el.dataset.finger}/${el.dataset.coord} spans ${r.left}-${r.right},`
+        + ` panel ${box.left}-${box.right}`);
+    }
+    // the figure (its canvas: axes, x labels up to N) is not cut by its cell
+    const fig = el.querySelector('.plot-host').firstElementChild.getBoundingClientRect();
+    if (fig.right > r.right + 0.5 || fig.bottom > r.bottom + 0.5 || fig.width < 100) {
+      out.push(`${el.dataset.finger}/${el.dataset.coord}: figure ${fig.width}x${fig.height}`
+        + ' cut by its cell');
+    }
+  }
+  return out;
+}"""
+CONTROLS_REACHABLE = """() => {
+  const bad = [];
+  const sel = 'button, select, input, summary, [role=tab], a[href]';
+  for (const el of document.querySelectorAll(sel)) {
+    if (!el.checkVisibility() || el.closest('dialog')) continue;
+    el.scrollIntoView({block: 'center', inline: 'center'});
+    const r = el.getBoundingClientRect();
+    const x = Math.min(Math.max(r.left + Math.min(r.width / 2, 8), 0), innerWidth - 1);
+    const y = Math.min(Math.max(r.top + r.height / 2, 0), innerHeight - 1);
+    const inside = r.width > 0 && r.left >= -0.5 && r.right <= innerWidth + 0.5
+      && r.top >= -0.5 && r.bottom <= innerHeight + 0.5;
+    const hit = document.elementFromPoint(x, y);
+    const own = hit && (hit === el || el.contains(hit) || hit.contains(el)
+      || (el.labels && [...el.labels].some(l => l.contains(hit))));
+    const [x0, y0, w, h] = [r.left, r.top, r.width, r.height].map(Math.round);
+    const where = `${x0},${y0} ${w}x${h}`;
+    const why = !inside ? 'outside'
+      : 'covered by ' + (hit ? `${hit.tagName}#${hit.id}.${hit.className}` : 'nothing');
+    if (!inside || !own) {
+      bad.push(`${el.tagName}#${el.id || el.textContent.trim().slice(0, 20)} at ${where} (${why})`);
+    }
+  }
+  window.scrollTo(0, 0);
+  return bad;
+}"""
+
+
+def wait_layout(pg) -> dict:
+    pg.wait_for_function(LAYOUT_SETTLED, timeout=20_000)
+    return pg.evaluate("({...window.studio.layout})")
+
+
+@pytest.mark.parametrize(("width", "height"), SIZES, ids=[f"{w}x{h}" for w, h in SIZES])
+def test_the_page_fits_the_window(browser, server, width, height):
+    context = studio_context(browser, viewport={"width": width, "height": height})
+    pg = context.new_page()
+    errors: list[str] = []
+    pg.on("pageerror", lambda exc: errors.append(str(exc)))
+    pg.goto(server.url + "/")
+    pg.wait_for_function("window.studio && window.studio.ready === true", timeout=30_000)
+    layout = wait_layout(pg)
+    assert layout["frameWidth"] >= 120 and layout["frameHeight"] >= 60, layout
+    assert pg.evaluate(PLOTS_FIT) == []
+    # no sideways scrolling of the page, and every control can be scrolled to and hit
+    assert pg.evaluate("document.documentElement.scrollWidth") <= width
+    assert pg.evaluate(CONTROLS_REACHABLE) == []
+    for name in ("replay", "upload", "session"):
+        open_tab(pg, name)
+        assert pg.evaluate(CONTROLS_REACHABLE) == [], name
+    open_tab(pg, "classify")
+    # the error line wraps rather than cutting a finger off
+    line = pg.locator("#summary-errors")
+    assert line.evaluate("e => e.scrollWidth <= e.clientWidth + 1")
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    pg.wait_for_function("window.studio.viewerShown !== null", timeout=30_000)
+    pg.screenshot(path=str(ARTIFACTS / f"page-{width}x{height}.png"))
+    assert not errors, errors
+    context.close()
+
+
+def test_the_plots_follow_the_window_and_the_finger_selector(page):
+    page.set_viewport_size({"width": 1440, "height": 900})
+    wide = wait_layout(page)
+    page.set_viewport_size({"width": 1280, "height": 720})
+    page.wait_for_function(f"window.studio.layout.resizes > {wide['resizes']}")
+    narrow = wait_layout(page)
+    assert narrow["width"] != wide["width"] and narrow["height"] < wide["height"]
+    assert page.evaluate(PLOTS_FIT) == []
+    page.set_viewport_size({"width": 1920, "height": 1080})
+    page.wait_for_function(f"window.studio.layout.resizes > {narrow['resizes']}")
+    big = wait_layout(page)
+    assert big["frameWidth"] > wide["frameWidth"] and big["frameHeight"] > narrow["frameHeight"]
+    assert page.evaluate(PLOTS_FIT) == []
+    # one finger at a time: its three plots, taller
+    page.select_option("#finger-pick", "thumb")
+    page.wait_for_function(f"window.studio.layout.resizes > {big['resizes']}")
+    one = wait_layout(page)
+    visible = page.eval_on_selector_all(
+        ".plot", "els => els.filter(e => e.checkVisibility()).map(e => e.dataset.finger)"
+    )
+    assert visible == ["thumb"] * 3 and one["frameHeight"] > big["frameHeight"]
+    assert page.evaluate(PLOTS_FIT) == []
+    assert not page.errors, page.errors
+
+
+# ------------------------------------------------------------------- tabs that stay apart
+def test_a_duplicated_tab_gets_its_own_session_and_a_copy_of_the_library(page, server):
+    fit_all(page)
+    sa = page.evaluate("window.studio.session")
+    with page.context.expect_page() as opened:
+        page.evaluate("window.open(location.href)")  # copies sessionStorage, like Duplicate tab
+    b = opened.value
+    b.wait_for_function("window.studio && window.studio.ready === true", timeout=30_000)
+    assert b.evaluate("sessionStorage.getItem('studio-session')") != sa  # it was copied first
+    sb = b.evaluate("window.studio.session")
+    assert sb != sa and b.evaluate("window.studio.forkedFrom") == sa
+    # forked: the copy starts with the first tab's library, then goes its own way
+    b.wait_for_function(f"window.studio.library.labels.length === {N_GRASPS}")
+    wait_viewer_client(page)
+    a_hand = poll_viewer(server, sa, lambda s: s["frames"] >= 1)
+    b.select_option("#grasp", "cylinder")
+    drawn = move_slider(b, "#c", 6)
+    wait_redraw(b, drawn, 6)
+    b.locator("#add-to-library").click()
+    b.wait_for_function("window.studio.library.labels.length === 1", timeout=30_000)
+    assert library_of(b)["library"]["grasps"] == ["cylinder"]
+    first = library_of(page)["library"]
+    assert len(first["grasps"]) == N_GRASPS and first["spec"]["c"] == 10
+    # scrubbing the copy moves its own hand only
+    wait_viewer_client(b)
+    b_frames = b.evaluate("window.studio.player.frames")
+    b.eval_on_selector("#scrub", MOVE_SLIDER, 20)
+    b.wait_for_function(f"window.studio.player.frames > {b_frames}")
+    poll_viewer(server, sb, lambda s: s["t"] == pytest.approx(20, abs=1e-6))
+    assert viewer_state(server.url, sa)["q"] == a_hand["q"]
+    # a reload of the first tab keeps its session (its old page released the id)
+    page.on("dialog", lambda d: d.accept())
+    page.reload()
+    page.wait_for_function("window.studio && window.studio.ready === true", timeout=30_000)
+    assert page.evaluate("window.studio.session") == sa
+    assert page.evaluate("window.studio.forkedFrom") is None
+    assert not page.errors, page.errors
+
+
+# ------------------------------------------------------------------- no lost work
+def page_state(pg) -> dict:
+    return pg.evaluate(
+        """() => ({
+          c: document.querySelector('#c').value, m: document.querySelector('#m').value,
+          method: document.querySelector('#method').value,
+          max_iter: document.querySelector('#param-max_iter').value,
+          grasp: document.querySelector('#grasp').value,
+          recording: document.querySelector('#recording').value,
+          advanced: document.querySelector('#advanced').open,
+          tab: document.querySelector('.tab[aria-selected=true]').dataset.tab,
+          library: window.studio.library.labels, spec_c: (window.studio.library.spec || {}).c,
+        })"""
+    )
+
+
+def test_a_reload_restores_the_page_and_leaving_unsaved_work_asks_first(page):
+    page.select_option("#grasp", "hammer")
+    second = page.eval_on_selector("#recording", "s => s.options[2].value")
+    select_recording(page, second)
+    before = move_slider(page, "#c", 7)
+    wait_redraw(page, before, 7)
+    page.locator("#advanced summary").click()
+    before = page.evaluate("window.studio.redraws")
+    page.select_option("#method", "gk")
+    wait_redraw(page, before)
+    page.fill("#param-max_iter", "150")
+    page.locator("#param-max_iter").dispatch_event("change")
+    page.locator("#add-to-library").click()
+    page.wait_for_function("window.studio.library.labels.includes('hammer')", timeout=30_000)
+    open_tab(page, "replay")
+    assert page.evaluate("window.studio.unsaved") is True
+    want = page_state(page)
+    assert want["grasp"] == "hammer" and want["recording"] == second and want["spec_c"] == 7
+
+    asked: list[str] = []
+
+    def on_dialog(d):
+        asked.append(d.type)
+        d.accept()
+
+    page.on("dialog", on_dialog)
+    page.reload()
+    page.wait_for_function("window.studio && window.studio.ready === true", timeout=30_000)
+    assert asked == ["beforeunload"]
+    assert page.evaluate("window.studio.restored") is True
+    page.wait_for_function("window.studio.lastRedraw && window.studio.lastRedraw.c === 7")
+    assert page_state(page) == want
+    assert centres_drawn(page) == [7] * 15
+
+    # saved under a name: leaving asks nothing
+    open_tab(page, "session")
+    page.fill("#session-name", f"reload-{int(time.time() * 1000)}")
+    page.locator("#session-save").click()
+    page.wait_for_function("window.studio.unsaved === false", timeout=20_000)
+    page.reload()
+    page.wait_for_function("window.studio && window.studio.ready === true", timeout=30_000)
+    assert asked == ["beforeunload"]
+    assert page.evaluate("window.studio.unsaved") is False
+    assert not page.errors, page.errors
+
+
+# ------------------------------------------------------------------- plain words
+def test_plain_words_introduction_tooltips_labels_presets_and_order(browser, server):
+    context = browser.new_context(viewport={"width": 1440, "height": 900})  # a first visit
+    pg = context.new_page()
+    pg.goto(server.url + "/")
+    intro = pg.locator("#intro")
+    intro.wait_for(state="visible")
+    assert intro.locator("ol > li").count() == 5
+    pg.wait_for_function("window.studio && window.studio.ready === true", timeout=30_000)
+    pg.locator("#intro-close").click()
+    assert intro.is_hidden()
+    pg.reload()
+    pg.wait_for_function("window.studio && window.studio.ready === true", timeout=30_000)
+    assert intro.is_hidden()  # remembered
+    pg.locator("#intro-open").click()
+    assert intro.is_visible()
+    pg.keyboard.press("Escape")
+    assert intro.is_hidden()
+
+    # a tooltip on every control, in everyday words with the paper's term
+    untitled = pg.evaluate(
+        """() => [...document.querySelectorAll('button, select, input, [role=tab]')]
+          .filter(e => !e.closest('dialog') && !(e.title || (e.closest('label') || {}).title))
+          .filter(e => e.getAttribute('role') !== 'tab')
+          .map(e => e.id || e.name || e.outerHTML.slice(0, 60))"""
+    )
+    assert untitled == []
+    assert "phases" in pg.locator("#c").get_attribute("title")
+    assert "paper: clusters c" in pg.locator("#c").get_attribute("title")
+    labels = pg.evaluate("window.studio.axisLabels()")
+    assert len(labels) == 15 and labels[0] == ["time step (1..33)", "index x [mm]"]
+    assert labels[14] == ["time step (1..33)", "thumb z [mm]"]
+    merge = pg.eval_on_selector_all("#classify-merge option", "os => os.map(o => o.text)")
+    assert any(t.startswith("paper: ") and "hammer+screwdriver" in t for t in merge), merge
+    got = pg.evaluate(
+        "import('/static/help.js').then(m => m.naturalSort("
+        "['NinaPro 10', 'NinaPro 2', 'NinaPro 1', 'NinaPro 12', 'NinaPro 11']))"
+    )
+    assert got == ["NinaPro 1", "NinaPro 2", "NinaPro 10", "NinaPro 11", "NinaPro 12"]
+    grasps = pg.eval_on_selector_all("#grasp option", "os => os.map(o => o.value)")
+    assert grasps == sorted(grasps)
+
+    # the Recording list follows the grasp: hammer's second recording keeps hammer
+    pg.select_option("#grasp", "hammer")
+    ids = pg.eval_on_selector_all("#recording option", "os => os.map(o => o.value)")
+    assert ids[0] == "" and len(ids) > 2 and all(i.startswith("hammer__") for i in ids[1:])
+    select_recording(pg, ids[2])
+    assert pg.locator("#grasp").input_value() == "hammer"
+    assert pg.locator("#recording").input_value() == ids[2]
+    context.close()
+
+
+# ------------------------------------------------------------------- accessible
+SERIOUS = ("serious", "critical")
+
+
+def axe_violations(pg) -> list[dict]:
+    """axe-core's serious and critical violations of the page (the JS of the installed
+    axe-playwright-python package: nothing is downloaded)."""
+    axe = pytest.importorskip(
+        "axe_playwright_python.base", reason="axe-playwright-python is not installed"
+    )
+    pg.add_script_tag(content=axe.AXE_FILE_PATH.read_text())
+    result = pg.evaluate(
+        "axe.run(document, {iframes: false, resultTypes: ['violations']})"
+        ".then(r => r.violations.map(v => ({id: v.id, impact: v.impact, help: v.help,"
+        " nodes: v.nodes.slice(0, 5).map(n => n.target.join(' '))})))"
+    )
+    return [v for v in result if v["impact"] in SERIOUS]
+
+
+def test_axe_finds_no_serious_violation(page):
+    assert axe_violations(page) == []
+    for name in ("replay", "upload", "session"):
+        open_tab(page, name)
+        assert axe_violations(page) == [], name
+    page.locator("#advanced summary").click()
+    assert axe_violations(page) == []
+
+
+def test_keyboard_order_tabs_pattern_and_names(page):
+    # the plots' drawing areas are out of the tab order
+    focusable = page.evaluate(
+        """() => { const out = [];
+          const walk = (root) => { for (const el of root.querySelectorAll('*')) {
+            if (el.tabIndex >= 0) out.push(el.tagName); if (el.shadowRoot) walk(el.shadowRoot); } };
+          walk(document.getElementById('plots')); return out; }"""
+    )
+    assert focusable == []
+    page.locator("#fit-all").focus()
+    presses = 0
+    seen = []
+    # from Fit all to the player: the finger selector and the viewer's "open" link between
+    # (not the plots, not the 3D view's own controls inside its iframe)
+    while page.evaluate("document.activeElement.id") != "play-backward":
+        page.keyboard.press("Tab")
+        presses += 1
+        seen.append(page.evaluate("(e => e.tagName + '#' + e.id)(document.activeElement)"))
+        assert presses <= 3, seen
+    assert seen[0] == "SELECT#finger-pick", seen
+    # ARIA tabs: one tab stop, the arrows switch
+    tabs = page.locator("[role=tablist] [role=tab]")
+    assert tabs.count() == 4
+    for i in range(4):
+        tab = tabs.nth(i)
+        panel = page.locator(f"#{tab.get_attribute('aria-controls')}")
+        assert panel.get_attribute("role") == "tabpanel"
+        assert panel.get_attribute("aria-labelledby") == tab.get_attribute("id")
+    first = tabs.nth(0)
+    first.focus()
+    assert first.get_attribute("aria-selected") == "true"
+    page.keyboard.press("ArrowRight")
+    assert tabs.nth(1).get_attribute("aria-selected") == "true"
+    assert first.get_attribute("aria-selected") == "false"
+    assert page.evaluate("document.activeElement.id") == "tab-replay"
+    assert page.locator("#panel-replay").is_visible()
+    assert page.locator("#panel-classify").is_hidden()
+    page.keyboard.press("ArrowLeft")
+    page.keyboard.press("ArrowLeft")
+    assert tabs.nth(3).get_attribute("aria-selected") == "true"  # wraps round
+    assert [tabs.nth(i).get_attribute("tabindex") for i in range(4)] == ["-1", "-1", "-1", "0"]
+    # named buttons and inputs
+    assert page.get_by_role("button", name="Pause").count() == 1
+    assert page.get_by_label("File to classify").count() == 1
+    assert page.get_by_label("Files to add").count() == 1
+    assert not page.errors, page.errors
