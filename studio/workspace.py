@@ -343,13 +343,15 @@ class Workspace:
         baselines: Sequence[str] = ("hmm", "dtw"),
         merge: str = "",
         progress: Progress | None = None,
+        tune: bool = False,
     ) -> EvaluationReport:
         """Held-out recognition of the whole dataset with ``spec`` (never the library's
-        models: every split fits its own), beside the baselines on the same splits."""
+        models: every split fits its own), beside the baselines on the same splits;
+        ``tune``: the recognition setting chosen by nested cross-validation instead."""
         ids = list(self.recordings)
         recs = [self.recordings[i] for i in ids]
         return evaluate_recordings(
-            recs, spec, scheme, folds, seed, baselines, merge, progress, names=ids
+            recs, spec, scheme, folds, seed, baselines, merge, progress, names=ids, tune=tune
         )
 
     # ------------------------------------------------------------------ studio sessions

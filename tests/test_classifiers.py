@@ -110,3 +110,45 @@ def test_knn_refuses_a_pooled_library(recordings):
     ws.fit_all(ModelSpec(n_clusters=6, combine="pooled"))
     with pytest.raises(ParameterError, match="combine mean or nearest"):
         ws.classify(list(recordings)[:1], classifier="knn")
+
+
+def test_bootstrap_interval_and_mcnemar():
+    from studio.recognition.significance import bootstrap_interval, mcnemar_p
+
+    true = ["a"] * 10 + ["b"] * 10
+    predicted = ["a"] * 9 + ["b"] + ["b"] * 8 + ["a"] * 2
+    low, high = bootstrap_interval(true, predicted)
+    assert low < 0.85 < high and (low, high) == bootstrap_interval(true, predicted)
+    assert bootstrap_interval(true, true) == (1.0, 1.0)
+    by_subject = bootstrap_interval(true, predicted, groups=[str(i % 4) for i in range(20)])
+    assert by_subject != (low, high)
+    assert mcnemar_p([True] * 20, [True] * 12 + [False] * 8) == pytest.approx(2 / 2**8)
+    assert mcnemar_p([True, False], [False, True]) == 1.0 == mcnemar_p([True], [True])
+
+
+def test_tuning_chooses_inside_the_training_set_only(recordings, monkeypatch):
+    from studio.recognition import tuning
+
+    recs = list(recordings.values())
+    seen: list[set[int]] = []
+    real_choose = tuning.CandidateScorer.choose
+
+    def spy(self, train, scheme, seed=0):
+        for tr, te in self.inner_splits(train, scheme, seed):
+            assert set(tr.tolist()) | set(te.tolist()) <= set(train.tolist())
+        seen.append(set(train.tolist()))
+        return real_choose(self, train, scheme, seed)
+
+    monkeypatch.setattr(tuning.CandidateScorer, "choose", spy)
+    spec = ModelSpec(n_clusters=6)
+    found = tuning.nested_predictions(
+        recs, spec, "kfold", folds=3, candidates=tuning.CANDIDATES[:4]
+    )
+    assert len(found.chosen) == 3 == len(seen)
+    assert all(c in {tuning.describe(x) for x in tuning.CANDIDATES[:4]} for c in found.chosen)
+    assert tuning.mean_rate([r.label for r in recs], found.predicted) >= 0.8
+    ws = Workspace.of_recordings(recordings)
+    report = ws.evaluate(spec, "kfold", 3, baselines=["dtw"], tune=True)
+    doc = report.to_dict()
+    assert doc["tuned"] and doc["results"][0]["interval_95"][0] <= report.results[0].mean_rate
+    assert 0.0 <= doc["paired_mcnemar_p"]["dtw"] <= 1.0

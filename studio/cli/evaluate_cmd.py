@@ -6,6 +6,7 @@ import argparse
 import json
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 
 from studio.cli.output import check_image_path, print_json, print_table, progress_bar
@@ -31,6 +32,12 @@ def add_parser(sub) -> None:
     p.add_argument("--merge", default="", help="merged classes: 'a,b,c;d,e' or 'paper'")
     p.add_argument(
         "--baselines", default="hmm,dtw", help="comma-separated baselines to run: hmm, dtw, or none"
+    )
+    p.add_argument(
+        "--tune",
+        action="store_true",
+        help="choose classifier, combine and features inside every training set by nested "
+        "cross-validation (inner folds pick, the outer folds report) instead of the options",
     )
     p.add_argument("--plot", type=Path, help="write the confusion matrices to this PNG")
     p.add_argument(
@@ -93,6 +100,7 @@ def run(args: argparse.Namespace) -> int:
             args.baselines.split(","),
             args.merge,
             progress=progress,
+            tune=args.tune,
         )
     results = list(evaluation.results)
     report = {"dataset": str(args.dataset), **evaluation.to_dict()}
@@ -122,9 +130,24 @@ def run(args: argparse.Namespace) -> int:
         ["", "", *[r.name for r in results]],
         [
             ["mean", "(per-grasp rates)", *[f"{100 * r.mean_rate:.1f} %" for r in results]],
+            [
+                "95 % CI",
+                "(bootstrap over " + ("subjects)" if args.scheme == "loso" else "recordings)"),
+                *[f"{100 * lo:.1f}-{100 * hi:.1f} %" for lo, hi in evaluation.intervals],
+            ],
+            [
+                "McNemar",
+                "p, ts against each",
+                "",
+                *[f"{evaluation.paired[r.name]:.3f}" for r in results[1:]],
+            ],
             ["time", "", *[f"{r.seconds:.1f} s" for r in results]],
         ],
     )
+    if evaluation.tuned:
+        counts = Counter(evaluation.tuned)
+        chosen = ", ".join(f"{c} x{n}" for c, n in counts.most_common())
+        print(f"tuned (nested cross-validation), setting chosen per outer split: {chosen}")
     if args.plot:
         print(f"confusion matrices: {args.plot}")
     return 0

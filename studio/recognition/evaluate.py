@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
+
+import numpy as np
 
 from studio.errors import ParameterError, choices
 from studio.recognition.merge import ClassMerger, parse_groups
 from studio.recognition.report import MethodResult, merged_result
+from studio.recognition.significance import bootstrap_interval, mcnemar_p
 from studio.recognition.splits import check_disjoint, make_splits
 from studio.recordings.recording import Recording
 from studio.spec import ModelSpec
@@ -33,6 +36,12 @@ class EvaluationReport:
         spec: the TS recogniser's parameters.
         merge: the merged classes as given.
         results: the TS recogniser first, then each baseline.
+        intervals: per result, a 95 % bootstrap interval (low, high) of its mean rate
+            (resampling recordings; subjects for ``loso``).
+        paired: per baseline, the exact McNemar p-value of TS against it on the same
+            recordings.
+        tuned: with ``tune``, the recognition setting each outer split chose
+            (:mod:`studio.recognition.tuning`); empty otherwise.
     """
 
     recordings: int
@@ -40,15 +49,23 @@ class EvaluationReport:
     spec: ModelSpec
     merge: str
     results: tuple[MethodResult, ...]
+    intervals: tuple[tuple[float, float], ...] = ()
+    paired: dict[str, float] = field(default_factory=dict)
+    tuned: tuple[str, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
+        results = [r.to_dict() for r in self.results]
+        for r, ci in zip(results, self.intervals, strict=False):
+            r["interval_95"] = list(ci)
         return {
             "recordings": self.recordings,
             "scheme": self.scheme,
             "held_out": True,
             "spec": self.spec.to_dict(),
             "merge": self.merge,
-            "results": [r.to_dict() for r in self.results],
+            "results": results,
+            "paired_mcnemar_p": dict(self.paired),
+            "tuned": list(self.tuned),
         }
 
 
@@ -74,12 +91,16 @@ def evaluate_recordings(
     progress: Progress | None = None,
     names: Sequence[str] | None = None,
     jobs: int | None = None,
+    tune: bool = False,
 ) -> EvaluationReport:
     """Every recording recognised by models fitted without it, TS and baselines alike.
 
     ``names`` (e.g. dataset ids) name the recordings in the error when the same content
     would be on both sides of a split. ``jobs``: worker processes for the baselines' folds
-    (None: one per core; the predictions do not depend on it)."""
+    (None: one per core; the predictions do not depend on it). ``tune``: the TS
+    recogniser's classifier, combine and features are chosen inside every outer training
+    set by nested cross-validation (:func:`~studio.recognition.tuning.nested_predictions`)
+    instead of taken from ``spec``."""
     from studio.recognition.baselines import DTWNearestNeighbour, HMMClassifier, cross_validate
     from studio.recognition.ts_evaluation import ts_held_out_predictions
 
@@ -94,20 +115,28 @@ def evaluate_recordings(
     start = time.perf_counter()
     if progress is not None:
         progress("ts", 0, len(splits))
-    predicted = ts_held_out_predictions(
-        recs,
-        spec.model_params(),
-        scheme,
-        spec.combine,
-        spec.norm,
-        spec.n_steps,
-        spec.features,
-        folds,
-        seed,
-        progress=None if progress is None else (lambda i, n: progress("ts", i, n)),
-        classifier=spec.classifier,
-        neighbours=spec.neighbours,
-    )
+    ts_progress = None if progress is None else (lambda i, n: progress("ts", i, n))
+    tuned: tuple[str, ...] = ()
+    if tune:
+        from studio.recognition.tuning import nested_predictions
+
+        found = nested_predictions(recs, spec, scheme, folds, seed, progress=ts_progress)
+        predicted, tuned = found.predicted, tuple(found.chosen)
+    else:
+        predicted = ts_held_out_predictions(
+            recs,
+            spec.model_params(),
+            scheme,
+            spec.combine,
+            spec.norm,
+            spec.n_steps,
+            spec.features,
+            folds,
+            seed,
+            progress=ts_progress,
+            classifier=spec.classifier,
+            neighbours=spec.neighbours,
+        )
     results = [merged_result("ts", labels, predicted, merger, time.perf_counter() - start)]
     factories = {"hmm": HMMClassifier, "dtw": DTWNearestNeighbour}
     for name in baseline_names:
@@ -120,4 +149,12 @@ def evaluate_recordings(
         )
         if progress is not None:
             progress(name, len(splits), len(splits))
-    return EvaluationReport(len(recs), scheme, spec, merge, tuple(results))
+    groups = [r.subject for r in recs] if scheme == "loso" else None
+    intervals = tuple(bootstrap_interval(r.true, r.predicted, groups, seed=seed) for r in results)
+    ts_right = np.array(results[0].true) == np.array(results[0].predicted)
+    paired = {
+        r.name: mcnemar_p(ts_right, np.array(r.true) == np.array(r.predicted)) for r in results[1:]
+    }
+    return EvaluationReport(
+        len(recs), scheme, spec, merge, tuple(results), intervals, paired, tuned
+    )
