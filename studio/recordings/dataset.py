@@ -63,12 +63,7 @@ def load_dataset(
     if not folder.is_dir():
         raise FormatError(f"{folder}: not a dataset folder (expected a folder of .mcap files)")
     report = LoadReport()
-    hidden = pending_names(folder)  # before and after the listing: a batch mid-move
-    paths = sorted(folder.glob("*.mcap"))  # shows whole or not at all
-    hidden |= pending_names(folder)
-    for path in paths:
-        if path.name in hidden:
-            continue
+    for path in visible_files(folder):
         try:
             report.recordings[path.stem] = read_recording(path, limits)
         except StudioError as exc:
@@ -78,6 +73,17 @@ def load_dataset(
     if not report.recordings and not report.errors:
         raise FormatError(f"{folder}: holds no .mcap recordings")
     return report
+
+
+def visible_files(folder: str | Path) -> list[Path]:
+    """The ``*.mcap`` files of a dataset folder, sorted, without those that a committed
+    batch is still moving in (:func:`~studio.recordings.staging.pending_names`, read
+    before and after the listing, so a batch shows whole or not at all)."""
+    folder = Path(folder)
+    hidden = pending_names(folder)
+    paths = sorted(folder.glob("*.mcap"))
+    hidden |= pending_names(folder)
+    return [p for p in paths if p.name not in hidden]
 
 
 def save_recordings(
