@@ -117,3 +117,21 @@ def test_classify_and_evaluate_cli(tmp_path, demo, capsys):
         == 2
     )
     assert "valid: '.png'" in capsys.readouterr().err
+
+
+def test_evaluate_cli_tunes_prints_intervals_and_stage_lines(tmp_path, capsys):
+    subset = tmp_path / "ds"
+    subset.mkdir()
+    for p in sorted(DEMO.glob("*.mcap")):
+        if p.name.split("__")[0] in ("cylinder", "small_plane", "penholder"):
+            (subset / p.name).write_bytes(p.read_bytes())
+    args = ["evaluate", str(subset), "--scheme", "kfold", "--folds", "3", "--clusters", "6"]
+    assert main([*args, "--baselines", "dtw", "--tune"]) == 0
+    captured = capsys.readouterr()
+    assert "95 % CI" in captured.out and "McNemar" in captured.out
+    assert "tuned (nested cross-validation)" in captured.out
+    # standard error is not a terminal here: one line per stage instead of a bar
+    assert "evaluate: ts started (3 folds)" in captured.err
+    assert "evaluate: dtw done in" in captured.err
+    assert main([*args, "--baselines", "none", "--classifier", "knn"]) == 0
+    assert "tuned" not in capsys.readouterr().out
