@@ -152,3 +152,23 @@ def test_tuning_chooses_inside_the_training_set_only(recordings, monkeypatch):
     doc = report.to_dict()
     assert doc["tuned"] and doc["results"][0]["interval_95"][0] <= report.results[0].mean_rate
     assert 0.0 <= doc["paired_mcnemar_p"]["dtw"] <= 1.0
+
+
+NINAPRO = REPO.parent / "shared" / "data" / "ninapro-db1-s1-e1" / "S1_A1_E1.mat"
+
+
+@pytest.mark.skipif(
+    not NINAPRO.exists(), reason=f"real data not present: {NINAPRO} (../shared beside the repo)"
+)
+def test_knn_on_joint_centres_recognises_ninapro_held_out(tmp_path):
+    from studio.cli.main import main
+
+    assert main(["import", str(NINAPRO), "--format", "ninapro", "--out", str(tmp_path)]) == 0
+    recs = list(Workspace.open(tmp_path).recordings.values())
+    spec = ModelSpec(features="joints", classifier="knn")
+    predicted = ts_held_out_predictions(
+        recs, spec.model_params(), "kfold", features="joints", classifier="knn", k=5
+    )
+    from studio.recognition.tuning import mean_rate
+
+    assert mean_rate([r.label for r in recs], predicted) >= 0.97  # measured 98.3 %
