@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import time
 
 import numpy as np
@@ -254,3 +255,19 @@ def test_save_recordings_is_one_batch(tmp_path, make_recording):
     written = save_recordings(tmp_path, recs)
     assert [p.name for p in written] == [f"cylinder__op1__{k:02d}.mcap" for k in range(3)]
     assert sorted(os.listdir(tmp_path)) == [p.name for p in written]  # no staging left
+
+
+def test_csv_rows_and_size_are_bounded(tmp_path, capsys):
+    rows = "\n".join(f"{k * 0.01:.2f},{k}" for k in range(30))
+    path = tmp_path / "long.csv"
+    path.write_text("time,a\n" + rows + "\n")
+    glove = {"name": "one", "time": {"column": "time"}, "channels": [{"column": "a"}]}
+    (tmp_path / "m.json").write_text(json.dumps(glove))
+    argv = ["import", str(path), "--map", str(tmp_path / "m.json"), "--out", str(tmp_path / "o")]
+    assert main([*argv, "--max-samples", "20"]) == 2
+    assert "long.csv: 30 samples, over the limit of 20" in capsys.readouterr().out
+    assert main([*argv, "--max-uncompressed-mb", "0.0001"]) == 2
+    assert re.search(
+        r"long\.csv: is \d+ bytes .* over the limit of 104 bytes", capsys.readouterr().out
+    )
+    assert main(argv) == 0

@@ -237,6 +237,10 @@ def _map_cases() -> list[Case]:
     ]
 
 
+OVER_THE_LIMIT = ("zstd_bomb_1GiB.mcap", "declares_2_63.mcap", "zlib_bomb.mat", "huge_rows.mat")
+"""Cases whose headers declare more than the limits: refused at once, however loaded the
+machine (the others inflate up to what they declare, within the limits, before failing)."""
+
 HOSTILE = [
     "../../../etc/passwd.mcap",
     "a\nb.mcap",
@@ -385,7 +389,10 @@ def test_rest_api_refuses_every_case_with_a_4xx_naming_the_file(cases, dataset, 
                 ["/api/recordings"] if case.kind == "map" else ["/api/recordings", "/api/classify"]
             )
             for route in routes:
+                sent = time.perf_counter()
                 r = _post(client, route, case)
+                if case.name in OVER_THE_LIMIT:  # refused before it is inflated
+                    assert time.perf_counter() - sent < 1.0, f"{route} {case.name}"
                 assert 400 <= r.status_code < 500, f"{route} {case.name}: {r.status_code} {r.text}"
                 message = r.json()["error"]
                 if case.name in HOSTILE:  # the client's encoding of the name varies

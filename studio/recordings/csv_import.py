@@ -25,6 +25,7 @@ from studio.errors import FormatError, RecordingError, StudioError
 from studio.gloves.library import load_glove_map, resolve_channel_columns, resolve_column
 from studio.gloves.sensor_map import TIME_UNITS, SensorMap
 from studio.recordings.from_glove import recording_from_raw
+from studio.recordings.limits import current_limits
 from studio.recordings.recording import Recording
 
 CSV_SUFFIXES = (".csv", ".txt", ".tsv", ".dat")
@@ -52,8 +53,16 @@ def detect_delimiter(lines: list[str]) -> str:
 
 
 def _read_lines(path: Path) -> list[tuple[int, str]]:
-    """(1-based line number, text) of every content line of ``path``."""
+    """(1-based line number, text) of every content line of ``path``.
+
+    Raises:
+        LimitError: the file is larger than the uncompressed-size limit or has more rows
+            than the samples limit (:func:`~studio.recordings.limits.current_limits`).
+        FormatError: unreadable, binary or empty.
+    """
+    limits = current_limits()
     try:
+        limits.check_bytes(str(path), path.stat().st_size, "is")
         data = path.read_bytes()
     except OSError as exc:
         raise FormatError(f"{path}: cannot be read ({exc.strerror or exc})") from None
@@ -70,6 +79,7 @@ def _read_lines(path: Path) -> list[tuple[int, str]]:
     ]
     if not lines:
         raise FormatError(f"{path}: is empty (no data rows)")
+    limits.check_samples(str(path), len(lines) - 1)  # the first may be a header
     return lines
 
 

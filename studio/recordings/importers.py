@@ -23,7 +23,7 @@ from studio.errors import FormatError, SensorMapError, StudioError, choices
 from studio.gloves.library import shipped_glove_maps
 from studio.gloves.sensor_map import SensorMap
 from studio.recordings import csv_import, mat_guard, matlab_cells, ninapro
-from studio.recordings.limits import ReadLimits
+from studio.recordings.limits import ReadLimits, current_limits, use_limits
 from studio.recordings.recording import Recording
 
 IMPORT_FORMATS = {"mcap", "csv", "ninapro", "matcells"}
@@ -188,6 +188,12 @@ def import_path(
             f"unknown option(s) {unknown} for format {format!r}; valid options: "
             f"{choices(VALID_OPTIONS[format]) or 'none'}"
         )
+    with use_limits(limits or current_limits()):  # CSV reads them from the context
+        return _import(path, format, sensor_map, errors, origins, limits, options)
+
+
+def _import(path, format, sensor_map, errors, origins, limits, options) -> list[Recording]:
+    """:func:`import_path` once the format and options are checked."""
     if format == "mcap":
         return _read_mcap(path, errors, origins, limits)
     if format == "csv" and sensor_map is None:
