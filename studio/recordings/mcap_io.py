@@ -279,24 +279,67 @@ def _read(stream, path: Path, limits: ReadLimits, file_size: int) -> Recording:
             limits.check_samples(where, (n_messages + 2) // 3)
             topic = topics.get(record.channel_id)
             if topic == TOPIC_JOINTS:
-                body = json.loads(record.data)
                 limits.check_samples(where, len(t) + 1)
-                t.append(body["sample_time"])
-                names = tuple(j["name"] for j in body["joints"])
+                time_s, names, positions = _joint_sample(record.data, len(t))
                 if joint_names is None:
                     joint_names = names
                 if names != joint_names:
                     raise FormatError(
-                        f"{path}: sample {len(t) - 1} names joints {names}, expected {joint_names}"
+                        f"{path}: sample {len(t)} names joints {names[:24]}, expected "
+                        f"{joint_names[:24]}"
                     )
-                q.append([j["position"] for j in body["joints"]])
+                t.append(time_s)
+                q.append(positions)
             elif topic == TOPIC_GLOVE:
                 limits.check_samples(where, len(raw) + 1)
-                raw.append(json.loads(record.data)["values"])
-    return _recording(path, meta, t, q, raw)
+                raw.append(_glove_sample(record.data, len(raw)))
+    try:
+        return _recording(path, meta, t, q, raw, joint_names)
+    except StudioError:
+        raise
+    except _MALFORMED as exc:
+        raise FormatError(
+            f"{path}: the 'studio.recording' metadata is malformed ({_describe(exc)})"
+        ) from None
 
 
-def _recording(path: Path, meta: dict, t: list, q: list, raw: list) -> Recording:
+_MALFORMED = (KeyError, TypeError, ValueError, AttributeError, IndexError)
+"""What parsing a message or metadata entry of the wrong shape raises."""
+
+
+def _describe(exc: Exception) -> str:
+    """A parsing error in words: a missing key is named as such."""
+    if isinstance(exc, KeyError):
+        return f"no {exc.args[0]!r} entry"
+    return f"{type(exc).__name__}: {exc}"
+
+
+def _joint_sample(data: bytes, k: int) -> tuple[float, tuple[str, ...], list[float]]:
+    """Sample time [s], joint names and positions [rad] of joint-state message ``k``."""
+    try:
+        body = json.loads(data)
+        joints = body["joints"]
+        names = tuple(str(j["name"]) for j in joints)
+        return float(body["sample_time"]), names, [float(j["position"]) for j in joints]
+    except RecursionError:
+        raise FormatError(f"joint-state message {k}: JSON nested too deeply") from None
+    except _MALFORMED as exc:
+        raise FormatError(f"joint-state message {k} is malformed ({_describe(exc)})") from None
+
+
+def _glove_sample(data: bytes, k: int) -> list[float]:
+    """The raw channel values of glove message ``k``."""
+    try:
+        return [float(v) for v in json.loads(data)["values"]]
+    except RecursionError:
+        raise FormatError(f"glove message {k}: JSON nested too deeply") from None
+    except _MALFORMED as exc:
+        raise FormatError(f"glove message {k} is malformed ({_describe(exc)})") from None
+
+
+def _recording(
+    path: Path, meta: dict, t: list, q: list, raw: list, sampled: tuple[str, ...] | None
+) -> Recording:
     """The Recording from the messages and metadata read (validated on construction)."""
     if "studio.recording" not in meta:
         raise FormatError(
@@ -307,8 +350,18 @@ def _recording(path: Path, meta: dict, t: list, q: list, raw: list) -> Recording
     sensor_names = info.pop("sensor_names")
     if not t:
         raise FormatError(f"{path}: no joint states on {TOPIC_JOINTS}")
+    if sampled != joint_names:
+        raise FormatError(
+            f"{path}: the joint states name {len(sampled or ())} joints "
+            f"{(sampled or ())[:24]}, the metadata {len(joint_names)} {joint_names[:24]}"
+        )
     if sensor_names is not None and len(raw) != len(t):
         raise FormatError(f"{path}: {len(raw)} raw glove samples for {len(t)} joint samples")
+    if sensor_names is not None and any(len(r) != len(sensor_names) for r in raw):
+        raise FormatError(
+            f"{path}: every raw glove sample must hold {len(sensor_names)} values, one per "
+            "sensor of the metadata"
+        )
     calibration = json.loads(meta.get("studio.calibration", {}).get("json", "{}"))
     extra = json.loads(meta.get("studio.extra", {}).get("json", "{}"))
     try:
