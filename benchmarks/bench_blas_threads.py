@@ -3,16 +3,21 @@
 A primitive is fitted on 100 demonstrations of the demo dataset (their normalised
 fingertips; joint angles left for later), with the default cluster count and with c = 24,
 once with the BLAS pools as the library starts them and once capped at one thread
-(``studio.threads.fit_threads``, what every fit of the studio runs under). Printed: best-of
-times of both and the largest difference between their time centres (the same result).
+(``studio.threads.fit_threads``, what every fit of the studio runs under); the two are
+interleaved, repeat by repeat, so that a change of the machine's load hits both alike.
+Printed: the median times of both and the largest difference between their time centres
+(the same result). ``--load N`` keeps N other processes busy meanwhile (a server running
+other fits, or a loaded CI machine): where a multi-threaded BLAS suffers most.
 
-Run: ``.venv/bin/python benchmarks/bench_blas_threads.py [DATASET] [--repeats 5]``
+Run: ``.venv/bin/python benchmarks/bench_blas_threads.py [DATASET] [--repeats 15] [--load N]``
 (default sessions/demo).
 """
 
 from __future__ import annotations
 
 import argparse
+import multiprocessing
+import statistics
 import time
 from pathlib import Path
 
@@ -45,30 +50,51 @@ def fit_once(tips: np.ndarray, q: np.ndarray, c: int) -> tuple[float, np.ndarray
     return seconds, np.asarray(prim.fingertip_model_.time_centers_)
 
 
-def best_of(tips: np.ndarray, q: np.ndarray, c: int, repeats: int) -> tuple[float, np.ndarray]:
-    runs = [fit_once(tips, q, c) for _ in range(repeats)]
-    return min(r[0] for r in runs), runs[0][1]
+def interleaved(tips: np.ndarray, q: np.ndarray, c: int, repeats: int) -> dict[str, list]:
+    """Per repeat one fit with the default BLAS threads, one with one thread."""
+    runs: dict[str, list] = {"default": [], "one": []}
+    for _ in range(repeats):
+        runs["default"].append(fit_once(tips, q, c))
+        with fit_threads(1):
+            runs["one"].append(fit_once(tips, q, c))
+    return runs
+
+
+def busy(stop) -> None:
+    """Keep one core busy until ``stop`` is set."""
+    while not stop.is_set():
+        sum(range(10_000))
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("dataset", nargs="?", type=Path, default=Path("sessions/demo"))
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--repeats", type=int, default=15)
+    parser.add_argument("--load", type=int, default=0, help="busy processes meanwhile")
     args = parser.parse_args()
     tips, q = demonstrations(args.dataset)
     pools = [(p["internal_api"], p["num_threads"]) for p in threadpool_info()]
-    print(f"{N_DEMOS} demonstrations, BLAS pools at start: {pools}")
-    for c in (ModelSpec().n_clusters, 24):
-        fit_once(tips, q, c)  # warm-up: imports, caches
-        t_default, centres_default = best_of(tips, q, c, args.repeats)
-        with fit_threads(1):
-            t_one, centres_one = best_of(tips, q, c, args.repeats)
-        diff = float(np.max(np.abs(centres_default - centres_one)))
-        print(
-            f"c = {c:2d}: default BLAS threads {t_default * 1e3:8.1f} ms   "
-            f"one thread {t_one * 1e3:8.1f} ms   ({t_default / t_one:.1f}x)   "
-            f"largest time-centre difference {diff:.2e}"
-        )
+    print(f"{N_DEMOS} demonstrations, {args.load} busy processes, BLAS pools: {pools}")
+    stop = multiprocessing.Event()
+    load = [multiprocessing.Process(target=busy, args=(stop,)) for _ in range(args.load)]
+    for proc in load:
+        proc.start()
+    try:
+        for c in (ModelSpec().n_clusters, 24):
+            fit_once(tips, q, c)  # warm-up: imports, caches
+            runs = interleaved(tips, q, c, args.repeats)
+            t_default = statistics.median(r[0] for r in runs["default"])
+            t_one = statistics.median(r[0] for r in runs["one"])
+            diff = float(np.max(np.abs(runs["default"][0][1] - runs["one"][0][1])))
+            print(
+                f"c = {c:2d}: default BLAS threads {t_default * 1e3:8.1f} ms   "
+                f"one thread {t_one * 1e3:8.1f} ms   ({t_default / t_one:.1f}x)   "
+                f"largest time-centre difference {diff:.2e}"
+            )
+    finally:
+        stop.set()
+        for proc in load:
+            proc.join()
 
 
 if __name__ == "__main__":

@@ -218,6 +218,46 @@ class BugMiddleware:
             await _bug_response(exc)(scope, receive, send)
 
 
+def _without_null(prop: dict[str, Any]) -> dict[str, Any]:
+    """A form field's schema without its ``null`` alternative (absent is how a form says
+    None: the text "null" is not a number)."""
+    options = [o for o in prop.get("anyOf", ()) if o != {"type": "null"}]
+    if "anyOf" not in prop or len(options) == len(prop["anyOf"]):
+        return prop
+    rest = {k: v for k, v in prop.items() if k != "anyOf"}
+    return {**rest, **options[0]} if len(options) == 1 else {**rest, "anyOf": options}
+
+
+def _install_form_schemas(app: FastAPI) -> None:
+    """Make the OpenAPI spec describe what a multipart form can carry: no ``null`` values."""
+    make = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is None:
+            spec = make()
+            schemas = spec.get("components", {}).get("schemas", {})
+            for name in _form_bodies(spec):
+                props = schemas.get(name, {}).get("properties", {})
+                for field, prop in props.items():
+                    props[field] = _without_null(prop)
+            app.openapi_schema = spec
+        return app.openapi_schema
+
+    app.openapi = openapi  # type: ignore[method-assign]
+
+
+def _form_bodies(spec: dict[str, Any]) -> set[str]:
+    """Names of the component schemas that are multipart form bodies."""
+    names = set()
+    for operations in spec.get("paths", {}).values():
+        for op in operations.values():
+            content = op.get("requestBody", {}).get("content", {})
+            ref = content.get("multipart/form-data", {}).get("schema", {}).get("$ref", "")
+            if ref:
+                names.add(ref.rsplit("/", 1)[-1])
+    return names
+
+
 def create_app(
     data_dir: Path,
     max_upload_bytes: int = DEFAULT_MAX_UPLOAD_BYTES,
@@ -278,6 +318,7 @@ def create_app(
     for module in (routes_recordings, routes_models, routes_actions, routes_sessions):
         app.include_router(module.router)
     install_page(app)
+    _install_form_schemas(app)
     app.add_middleware(BodyLimitMiddleware, limit=state.max_upload_bytes)
     app.add_middleware(BodyDeadlineMiddleware, seconds=body_timeout)
     app.add_middleware(BugMiddleware)  # outside the body guards: their 413/408 come first
