@@ -172,3 +172,32 @@ def test_knn_on_joint_centres_recognises_ninapro_held_out(tmp_path):
     from studio.recognition.tuning import mean_rate
 
     assert mean_rate([r.label for r in recs], predicted) >= 0.97  # measured 98.3 %
+
+
+def test_calibrated_probabilities_are_fitted_on_other_folds():
+    from studio.recognition.calibration import (
+        cross_fitted,
+        expected_calibration_error,
+        fit_temperature,
+        softmax,
+        with_rejection,
+    )
+
+    rng = np.random.default_rng(0)
+    true = rng.integers(0, 4, 400)
+    dist = rng.gamma(4.0, 1.0, (400, 4))
+    dist[np.arange(400), true] -= rng.uniform(0.0, 3.0, 400)  # the true class nearer, mostly
+    dist = np.maximum(dist, 0.01)
+    p = softmax(dist, 1.0)
+    np.testing.assert_allclose(p.sum(axis=1), 1.0)
+    assert np.all(np.argmax(p, axis=1) == np.argmin(dist, axis=1))
+    assert softmax(np.array([[1.0, np.inf]]), 0.5)[0].tolist() == [1.0, 0.0]
+    t = fit_temperature(dist, true)
+    folds = [np.arange(i, 400, 5) for i in range(5)]
+    probs, temps = cross_fitted(dist, true, folds)
+    assert len(temps) == 5 and all(0.3 * t < x < 3 * t for x in temps)
+    sharp = softmax(dist, t / 50)
+    assert expected_calibration_error(probs, true) < expected_calibration_error(sharp, true)
+    rejected, rate = with_rejection(probs, true, 0.6)
+    assert 0.0 < rejected < 1.0 and rate > np.mean(np.argmax(probs, axis=1) == true)
+    assert with_rejection(probs, true, 0.0)[0] == 0.0

@@ -134,4 +134,5 @@ def test_evaluate_cli_tunes_prints_intervals_and_stage_lines(tmp_path, capsys):
     assert "evaluate: ts started (3 folds)" in captured.err
     assert "evaluate: dtw done in" in captured.err
     assert main([*args, "--baselines", "none", "--classifier", "knn"]) == 0
-    assert "tuned" not in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "tuned" not in out and "calibration error" in out and "answering unknown" in out

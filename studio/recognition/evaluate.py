@@ -42,6 +42,7 @@ class EvaluationReport:
             recordings.
         tuned: with ``tune``, the recognition setting each outer split chose
             (:mod:`studio.recognition.tuning`); empty otherwise.
+        calibration: without ``tune``, :func:`calibration_summary` of the TS distances.
     """
 
     recordings: int
@@ -52,6 +53,7 @@ class EvaluationReport:
     intervals: tuple[tuple[float, float], ...] = ()
     paired: dict[str, float] = field(default_factory=dict)
     tuned: tuple[str, ...] = ()
+    calibration: dict[str, float] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         results = [r.to_dict() for r in self.results]
@@ -66,6 +68,7 @@ class EvaluationReport:
             "results": results,
             "paired_mcnemar_p": dict(self.paired),
             "tuned": list(self.tuned),
+            "calibration": dict(self.calibration),
         }
 
 
@@ -102,7 +105,7 @@ def evaluate_recordings(
     set by nested cross-validation (:func:`~studio.recognition.tuning.nested_predictions`)
     instead of taken from ``spec``."""
     from studio.recognition.baselines import DTWNearestNeighbour, HMMClassifier, cross_validate
-    from studio.recognition.ts_evaluation import ts_held_out_predictions
+    from studio.recognition.ts_evaluation import ts_held_out_distances
 
     baseline_names = check_baselines(baselines)
     recs = list(recordings)
@@ -117,13 +120,14 @@ def evaluate_recordings(
         progress("ts", 0, len(splits))
     ts_progress = None if progress is None else (lambda i, n: progress("ts", i, n))
     tuned: tuple[str, ...] = ()
+    calibration: dict[str, float] = {}
     if tune:
         from studio.recognition.tuning import nested_predictions
 
         found = nested_predictions(recs, spec, scheme, folds, seed, progress=ts_progress)
         predicted, tuned = found.predicted, tuple(found.chosen)
     else:
-        predicted = ts_held_out_predictions(
+        classes, dist, test_sets = ts_held_out_distances(
             recs,
             spec.model_params(),
             scheme,
@@ -137,6 +141,8 @@ def evaluate_recordings(
             classifier=spec.classifier,
             neighbours=spec.neighbours,
         )
+        predicted = [classes[i] for i in np.argmin(dist, axis=1)]
+        calibration = calibration_summary(dist, [classes.index(x) for x in labels], test_sets)
     results = [merged_result("ts", labels, predicted, merger, time.perf_counter() - start)]
     factories = {"hmm": HMMClassifier, "dtw": DTWNearestNeighbour}
     for name in baseline_names:
@@ -156,5 +162,35 @@ def evaluate_recordings(
         r.name: mcnemar_p(ts_right, np.array(r.true) == np.array(r.predicted)) for r in results[1:]
     }
     return EvaluationReport(
-        len(recs), scheme, spec, merge, tuple(results), intervals, paired, tuned
+        len(recs), scheme, spec, merge, tuple(results), intervals, paired, tuned, calibration
     )
+
+
+REJECT_BELOW = 0.5
+"""The probability under which the evaluation's rejection figures answer "unknown"."""
+
+
+def calibration_summary(
+    dist: np.ndarray, true: Sequence[int], folds: Sequence[np.ndarray]
+) -> dict[str, float]:
+    """How readable the TS scores are: the median cross-fitted softmax temperature, the
+    expected calibration error of the N^-2 confidences and of the calibrated probabilities,
+    and the rejection at ``REJECT_BELOW`` (fraction rejected, rate of the accepted)."""
+    from studio.recognition.calibration import (
+        cross_fitted,
+        expected_calibration_error,
+        with_rejection,
+    )
+    from studio.recognition.classify import confidences
+
+    t = np.asarray(true)
+    probs, temps = cross_fitted(dist, t, folds)
+    rejected, accepted_rate = with_rejection(probs, t, REJECT_BELOW)
+    return {
+        "temperature": float(np.median(temps)),
+        "ece_confidences": expected_calibration_error(confidences(dist), t),
+        "ece_calibrated": expected_calibration_error(probs, t),
+        "reject_below": REJECT_BELOW,
+        "rejected": rejected,
+        "accepted_rate": accepted_rate,
+    }

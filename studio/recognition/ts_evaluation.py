@@ -156,6 +156,45 @@ class TSSplitRecogniser:
         return [model_labels[i] for i in np.argmin(norms, axis=1)]
 
 
+def ts_held_out_distances(
+    recordings: Sequence[Recording],
+    model_params: dict[str, Any],
+    scheme: str = "loo",
+    combine: str = "mean",
+    norm: str = "l1",
+    n_steps: int = 33,
+    features: str = "fingertips",
+    k: int = 5,
+    seed: int = 0,
+    progress: Callable[[int, int], None] | None = None,
+    classifier: str = "centres",
+    neighbours: int = 0,
+) -> tuple[list[str], np.ndarray, list[np.ndarray]]:
+    """Every recording's held-out distance to every class (inf: no model of that class in
+    its split): the classes (sorted labels), distances (R, L) in input order, and the test
+    indices of each split.
+
+    Raises:
+        LeakError: a split has the same content in train and test (a duplicate recording).
+    """
+    recordings = list(recordings)
+    splits = make_splits(
+        [r.label for r in recordings], [r.subject for r in recordings], scheme, k, seed
+    )
+    check_disjoint(recordings, splits)  # before the costly centre matrices
+    rec = TSSplitRecogniser(
+        recordings, model_params, combine, norm, n_steps, features, classifier, neighbours
+    )
+    classes = sorted(set(rec.labels.tolist()))
+    dist = np.full((len(recordings), len(classes)), np.inf)
+    for i, (train, test) in enumerate(splits):
+        labels, norms = rec.norms(train, test)
+        dist[np.ix_(test, np.array([classes.index(c) for c in labels]))] = norms
+        if progress is not None:
+            progress(i + 1, len(splits))
+    return classes, dist, [test for _, test in splits]
+
+
 def ts_held_out_predictions(
     recordings: Sequence[Recording],
     model_params: dict[str, Any],
@@ -170,23 +209,14 @@ def ts_held_out_predictions(
     classifier: str = "centres",
     neighbours: int = 0,
 ) -> list[str]:
-    """The held-out prediction of every recording, in input order.
+    """The held-out prediction of every recording, in input order (the class of the
+    smallest distance of :func:`ts_held_out_distances`).
 
     Raises:
         LeakError: a split has the same content in train and test (a duplicate recording).
     """
-    recordings = list(recordings)
-    splits = make_splits(
-        [r.label for r in recordings], [r.subject for r in recordings], scheme, k, seed
-    )
-    check_disjoint(recordings, splits)  # before the costly centre matrices
-    rec = TSSplitRecogniser(
-        recordings, model_params, combine, norm, n_steps, features, classifier, neighbours
-    )
-    predicted: list[str] = [""] * len(rec.recordings)
-    for i, (train, test) in enumerate(splits):
-        for idx, label in zip(test, rec.predict_split(train, test), strict=True):
-            predicted[int(idx)] = label
-        if progress is not None:
-            progress(i + 1, len(splits))
-    return predicted
+    classes, dist, _ = ts_held_out_distances(
+        recordings, model_params, scheme, combine, norm, n_steps, features, k, seed,
+        progress, classifier, neighbours,
+    )  # fmt: skip
+    return [classes[i] for i in np.argmin(dist, axis=1)]
