@@ -201,3 +201,28 @@ def test_calibrated_probabilities_are_fitted_on_other_folds():
     rejected, rate = with_rejection(probs, true, 0.6)
     assert 0.0 < rejected < 1.0 and rate > np.mean(np.argmax(probs, axis=1) == true)
     assert with_rejection(probs, true, 0.0)[0] == 0.0
+
+
+@pytest.mark.parametrize(
+    ("classifier", "combine"), [("centres", "mean"), ("centres", "nearest"), ("knn", "mean")]
+)
+def test_classify_gives_calibrated_probabilities(recordings, classifier, combine):
+    ws = Workspace.of_recordings(recordings)
+    ws.fit_all(ModelSpec(n_clusters=6, classifier=classifier, combine=combine))
+    results = ws.classify(list(recordings)[::11])
+    for res in results:
+        probs = res.ranking.probabilities
+        assert sum(probs) == pytest.approx(1.0) and list(probs) == sorted(probs, reverse=True)
+        entry = res.to_dict()["ranking"][0]
+        assert entry["probability"] == probs[0] and entry["grasp"] == res.best
+    merged = ws.classify(list(recordings)[:1], merge="cylinder,hammer")[0]
+    assert sum(merged.ranking.probabilities) == pytest.approx(1.0)
+    assert len(merged.ranking.probabilities) == 3
+
+
+def test_no_probabilities_where_no_temperature_can_be_fitted(recordings):
+    ws = Workspace.of_recordings(recordings)
+    ws.fit_all(ModelSpec(n_clusters=6, classifier="model"))
+    res = ws.classify(list(recordings)[:1])[0]
+    assert res.ranking.probabilities == ()
+    assert res.to_dict()["ranking"][0]["probability"] is None

@@ -24,6 +24,7 @@ from studio.errors import ParameterError, choices
 from studio.fuzzy import memberships_from_sq_distances
 from studio.primitives.library import GraspLibrary
 from studio.primitives.primitive import FINGER_JOINT_COLUMNS, GraspPrimitive
+from studio.recognition.calibration import fit_temperature, softmax
 from studio.recognition.centres import (
     FEATURES,
     normalised_fingertips,
@@ -58,6 +59,9 @@ class Ranking:
         classes: class names (grasp labels, or merged classes), best first.
         norms: their norms N_l [m for fingertips], same order.
         confidences: the membership of the recording in each class (sums to 1).
+        probabilities: calibrated probabilities of each class (softmax over the distances,
+            temperature fitted on the library's own demonstrations held out one at a time;
+            :func:`library_temperature`), empty where no temperature could be fitted.
         seen_in_training: grasps whose library model was fitted on this recording.
         held_out: those grasps were ranked by their model without the recording.
         left_out: grasps with no model left once the recording is held out (it was
@@ -67,6 +71,7 @@ class Ranking:
     classes: tuple[str, ...]
     norms: tuple[float, ...]
     confidences: tuple[float, ...] = ()
+    probabilities: tuple[float, ...] = ()
     seen_in_training: tuple[str, ...] = ()
     held_out: bool = False
     left_out: tuple[str, ...] = field(default=())
@@ -87,6 +92,7 @@ class Ranking:
 
     def to_dict(self) -> dict[str, Any]:
         confidences = self.confidences or (float("nan"),) * len(self.classes)
+        probabilities: tuple[float | None, ...] = self.probabilities or (None,) * len(self.classes)
         return {
             "best": self.best,
             "held_out": self.held_out or not self.seen_in_training,
@@ -94,8 +100,10 @@ class Ranking:
             "left_out": list(self.left_out),
             "answer": self.answer,
             "ranking": [
-                {"grasp": c, "norm": n, "confidence": p}
-                for c, n, p in zip(self.classes, self.norms, confidences, strict=True)
+                {"grasp": c, "norm": n, "confidence": p, "probability": q}
+                for c, n, p, q in zip(
+                    self.classes, self.norms, confidences, probabilities, strict=True
+                )
             ],
         }
 
@@ -151,19 +159,26 @@ def rank_norms(
     norms: np.ndarray,
     labels: Sequence[str],
     merger: ClassMerger | None = None,
+    temperature: float | None = None,
     **info: Any,
 ) -> Ranking:
     """A Ranking from one row of norms (inf: no model); a merged class takes its best
-    member's norm and the sum of its members' confidences."""
+    member's norm and the sum of its members' confidences (and probabilities, with a
+    ``temperature``: see :func:`~studio.recognition.calibration.softmax`)."""
     conf = confidences(norms)
+    prob = softmax(norms[None], temperature)[0] if temperature else np.zeros(len(norms))
     best: dict[str, float] = {}
     share: dict[str, float] = {}
-    for label, value, p in zip(labels, norms.tolist(), conf.tolist(), strict=True):
+    chance: dict[str, float] = {}
+    for label, value, p, q in zip(
+        labels, norms.tolist(), conf.tolist(), prob.tolist(), strict=True
+    ):
         if not np.isfinite(value):
             continue
         cls = merger(label) if merger else label
         best[cls] = min(value, best.get(cls, np.inf))
         share[cls] = share.get(cls, 0.0) + p
+        chance[cls] = chance.get(cls, 0.0) + q
     if not best:
         raise ParameterError("no grasp model is left to rank this recording against")
     order = sorted(best, key=lambda k: (best[k], k))
@@ -171,8 +186,48 @@ def rank_norms(
         tuple(order),
         tuple(float(best[k]) for k in order),
         tuple(float(share[k]) for k in order),
+        tuple(float(chance[k]) for k in order) if temperature else (),
         **info,
     )
+
+
+def library_temperature(
+    library: GraspLibrary, classifier: str, features: str, norm: str, neighbours: int
+) -> float | None:
+    """The softmax temperature of the library's distances, fitted on its own
+    demonstrations each held out from its grasp (:func:`~studio.recognition.calibration.
+    fit_temperature`); None where that cannot be done (the ``model`` classifier, pooled
+    models, a grasp of one demonstration only, or a library of one grasp)."""
+    if classifier == "model" or len(library.labels) < 2:
+        return None
+    if any(library[c].combine == "pooled" for c in library.labels):
+        return None
+    rows, row_labels, _ = demonstration_rows(library, features)
+    codes = np.array([library.labels.index(c) for c in row_labels])
+    if np.bincount(codes).min() < 2:
+        return None
+    if classifier == "knn":
+        dist = np.full((len(rows), len(library.labels)), np.inf)
+        for i in range(len(rows)):
+            keep = np.arange(len(rows)) != i
+            kept = [row_labels[j] for j in np.flatnonzero(keep)]
+            classes, d, _ = class_distances(
+                rows[keep], kept, rows[i : i + 1], "knn", norm, neighbours
+            )
+            dist[i, [library.labels.index(c) for c in classes]] = d[0]
+        return fit_temperature(dist, codes)
+    onehot = codes[:, None] == np.arange(len(library.labels))[None, :]  # (D, L)
+    if library.combine == "nearest":
+        pair = matrix_norms(rows[:, None] - rows[None], norm)  # (D, D)
+        np.fill_diagonal(pair, np.inf)
+        dist = np.stack([pair[:, codes == c].min(axis=1) for c in range(len(library.labels))], 1)
+        return fit_temperature(dist, codes)
+    sums = np.stack([rows[codes == c].sum(axis=0) for c in range(len(library.labels))])
+    counts = np.bincount(codes).astype(float)
+    means = sums / counts[:, None, None, None]  # (L, 5, c, k)
+    own = (sums[codes] - rows) / (counts[codes] - 1)[:, None, None, None]  # without itself
+    centres = np.where(onehot[..., None, None, None], own[:, None], means[None])
+    return fit_temperature(matrix_norms(centres - rows[:, None], norm), codes)
 
 
 def held_out_norms(
@@ -359,6 +414,7 @@ def classify(
         tips, q = normalised_fingertips(recordings, library.n_steps, with_joints=True)
     else:
         tips, q = normalised
+    temperature = library_temperature(library, classifier, features, norm, neighbours)
     if classifier in ("knn", "model"):
         if classifier == "knn":
             V = recording_centres(tips, q, library.model_params, features)
@@ -373,6 +429,7 @@ def classify(
                 row,
                 library.labels,
                 merger,
+                temperature,
                 seen_in_training=seen,
                 held_out=bool(seen) and not in_sample,
                 left_out=left_out,
@@ -387,7 +444,7 @@ def classify(
             seen = tuple(
                 label for label in library.labels if rec.content_hash in library[label].trained_on_
             )
-            out.append(rank_norms(row, library.labels, merger, seen_in_training=seen))
+            out.append(rank_norms(row, library.labels, merger, temperature, seen_in_training=seen))
             continue
         row, seen, left_out = held_out_norms(
             library, v, rec.content_hash, row, norm, features, refit
@@ -397,6 +454,7 @@ def classify(
                 row,
                 library.labels,
                 merger,
+                temperature,
                 seen_in_training=seen,
                 held_out=bool(seen),
                 left_out=left_out,
