@@ -6,6 +6,8 @@ const CHANNEL = "studio-session-claims";
 const ID_RE = /^[A-Za-z0-9_-]{1,64}$/;
 /** How long a tab waits for the holder of a copied id to answer before it takes its own [ms]. */
 const CLAIM_GIVE_UP_MS = 10000;
+/** Without Web Locks: how long a tab waits for an answer on the channel alone [ms]. */
+const CLAIM_CHANNEL_ONLY_MS = 400;
 
 function newId() {
   const uuid = (crypto.randomUUID ? crypto.randomUUID()
@@ -43,7 +45,20 @@ export async function claimSession() {
   try { id = sessionStorage.getItem(KEY); } catch (_) { /* storage disabled: a fresh id per load */ }
   if (!id || !ID_RE.test(id)) id = null;
   let copiedFrom = null;
-  const canClaim = typeof BroadcastChannel === "function" && navigator.locks && navigator.locks.request;
+  const hasChannel = typeof BroadcastChannel === "function";
+  const canClaim = hasChannel && navigator.locks && navigator.locks.request;
+  if (id && hasChannel && !canClaim) {
+    // no Web Locks (a page served over plain http to another machine is no secure context):
+    // only the channel, so a short wait for an answer decides (a reload has none to give)
+    const channel = new BroadcastChannel(CHANNEL);
+    const taken = await new Promise((resolve) => {
+      channel.onmessage = (ev) => { if (ev.data && ev.data.type === "mine" && ev.data.id === id) resolve(true); };
+      setTimeout(() => resolve(false), CLAIM_CHANNEL_ONLY_MS);
+      channel.postMessage({ type: "who", id });
+    });
+    channel.close();
+    if (taken) { copiedFrom = id; id = null; }
+  }
   if (id && canClaim) {
     const name = `studio-session:${id}`;
     if (!(await holdLock(name, { ifAvailable: true }))) {
@@ -72,7 +87,7 @@ export async function claimSession() {
   }
   try { sessionStorage.setItem(KEY, id); } catch (_) { /* ignore */ }
   session = id;
-  if (canClaim) {
+  if (hasChannel) {
     const channel = new BroadcastChannel(CHANNEL);
     channel.onmessage = (ev) => {
       if (ev.data && ev.data.type === "who" && ev.data.id === session) channel.postMessage({ type: "mine", id: session });

@@ -343,7 +343,7 @@ async function runFit(job) {
   if (plot.originals) ctx.grid.measure(); // new ranges: re-read the frames
   if (!studio.ready) {
     studio.ready = true;
-    setStatus(`Ready: ${ctx.recordings.size} recordings of ${ctx.labels.length} grasps`, "ok");
+    setStatus(`Ready: ${ctx.recordings.size} recordings of ${ctx.labels.length} grasps${ctx.startNote || ""}`, "ok");
   } else if ($("status").classList.contains("error") && job.trigger !== "load") {
     setStatus(`refit ${resp.label}: ${paramsText(body)}`, "ok");
   }
@@ -796,7 +796,8 @@ function plotSize() {
 }
 
 /** Refit the subplots to #plots (a resized window, a chosen finger); coalesced per frame. */
-const layout = { scheduled: false, running: false, again: false };
+const layout = { scheduled: false, running: false, again: false, settled: false };
+const HEIGHT_SLACK = 12; // px of frame height a relayout waits for
 studio.layout = { resizes: 0, width: 0, height: 0, frameWidth: 0, frameHeight: 0 };
 
 function scheduleLayout() {
@@ -810,12 +811,25 @@ function scheduleLayout() {
       // twice at most: the first pass may change the drawn borders (tick labels), the second
       // fits them
       for (let pass = 0; pass < 2; pass++) {
-        if (!(await ctx.grid.resize(plotSize()))) break;
+        const want = plotSize();
+        const cur = ctx.grid.size;
+        // the width must fit exactly and the plots shrink at once (nothing cut), but they grow
+        // only by HEIGHT_SLACK or more: an error line that wraps onto one more line and back
+        // during a slider drag relayouts the 30 figures once, not on every flip
+        const grow = want.frameHeight - cur.frameHeight;
+        if (want.frameWidth === cur.frameWidth && grow >= 0 && grow < HEIGHT_SLACK && layout.settled) break;
+        if (!(await ctx.grid.resize(want))) break;
       }
+      layout.settled = true;
     } finally {
       layout.running = false;
     }
     const box = $("plots");
+    // plots taller than their panel (a low window): the panel is a scroll region to reach by key
+    const scrolls = box.scrollHeight > box.clientHeight + 1;
+    if (scrolls !== box.hasAttribute("tabindex")) {
+      if (scrolls) box.setAttribute("tabindex", "0"); else box.removeAttribute("tabindex");
+    }
     Object.assign(studio.layout, { resizes: studio.layout.resizes + 1, width: box.clientWidth,
       height: box.clientHeight, ...ctx.grid.size });
     if (layout.again) { layout.again = false; scheduleLayout(); }
@@ -1194,7 +1208,13 @@ async function main() {
   initReplay(ctx);
   initUpload(ctx);
   initSessions(ctx);
+  ctx.startNote = "";
+  if (claim.copiedFrom) {
+    ctx.startNote = ` · this tab is a copy of another: it has its own session now`
+      + `${forked ? ` (with a copy of its library: ${forked} grasps)` : ""}`;
+  }
   const saved = readState(session);
+  if (saved && !claim.copiedFrom) ctx.startNote = " · restored as you left it";
   persist.savedKey = saved ? saved.saved : null;
   ctx.setLibrary(models && models.library ? models.library : { grasps: [], spec: null, demonstrations: {} });
   if (!saved) persist.savedKey = libraryKey(); // what the session starts with is nothing to lose
@@ -1224,10 +1244,6 @@ async function main() {
   }
   persist.enabled = true;
   initPersistence();
-  if (claim.copiedFrom) {
-    setStatus(`This tab is a copy of another: it has its own session now`
-      + `${forked ? ` (with a copy of its library: ${forked} grasps)` : ""}`, "info");
-  }
 }
 
 main().catch((exc) => showError(exc, "start-up"));

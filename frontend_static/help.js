@@ -10,7 +10,8 @@ export const PARAM_WORDS = {
   c: ["how many phases each finger's motion is cut into; more phases follow it closer", "clusters c"],
   m: ["how softly the phases blend into each other; larger is softer", "fuzzifier m"],
   m_proj: ["how softly the phases blend along time", "time-membership fuzzifier m_proj, eq. (5)"],
-  method: ["how the phases are found in the recorded motion", "product-space clustering"],
+  method: ["how the phases are found in the recorded motion: as line pieces (fce, fuzzy c-elliptotypes),"
+    + " ellipses of any shape (gk, Gustafson-Kessel) or round blobs (fcm, fuzzy c-means)", "product-space clustering"],
   alpha: ["how line-shaped each phase is (0: round blobs, 1: straight lines)", "elliptotype weight alpha"],
   gamma: ["keeps thin phases from collapsing", "covariance regularisation gamma"],
   rho: ["the size every phase is given", "cluster volume rho"],
@@ -30,10 +31,11 @@ export function plain(name, technical = "") {
   return `${w[0]} (paper: ${w[1]})${technical ? `\n${technical}` : ""}`;
 }
 
+/** Short enough for the control column; the select's tooltip says what each does. */
 export const METHOD_NAMES = {
-  fce: "lines: fce, fuzzy c-elliptotypes (the paper's)",
-  gk: "shapes: gk, Gustafson-Kessel",
-  fcm: "blobs: fcm, fuzzy c-means",
+  fce: "fce: lines (the paper's)",
+  gk: "gk: ellipses",
+  fcm: "fcm: round blobs",
 };
 
 export const NORM_NAMES = { l1: "sum of differences (l1, the paper's)", fro: "root of squares (fro, Frobenius)" };

@@ -262,6 +262,10 @@ export class PlotGrid {
           ys[d] = y;
         }
         if (!Number.isFinite(lo)) { lo = 0; hi = 1; }
+        // a flat panel (e.g. the middle finger's y) says so in its tooltip rather than look broken
+        const tip = hi - lo < 0.5 ? `${FINGERS[f]} ${COORDS[k]} stays at ${((hi + lo) / 2).toFixed(1)} mm in these`
+          + " demonstrations: this fingertip does not move along this axis" : "";
+        if (cell.el.title !== tip) cell.el.title = tip;
         const span = Math.max(hi - lo, 2); // at least 2 mm tall
         const mid = (hi + lo) / 2;
         const yr = { start: mid - 0.62 * span, end: mid + 0.58 * span };

@@ -17,6 +17,7 @@ order); keyboard order, ARIA tabs and axe-core. Screenshots are kept in ``test-a
 from __future__ import annotations
 
 import json
+import os
 import time
 
 import numpy as np
@@ -581,6 +582,9 @@ CONTROLS_REACHABLE = """() => {
       bad.push(`${el.tagName}#${el.id || el.textContent.trim().slice(0, 20)} at ${where} (${why})`);
     }
   }
+  for (const el of document.querySelectorAll('*')) {
+    if (el.scrollTop || el.scrollLeft) el.scrollTo(0, 0);
+  }
   window.scrollTo(0, 0);
   return bad;
 }"""
@@ -602,6 +606,11 @@ def test_the_page_fits_the_window(browser, server, width, height):
     layout = wait_layout(pg)
     assert layout["frameWidth"] >= 120 and layout["frameHeight"] >= 60, layout
     assert pg.evaluate(PLOTS_FIT) == []
+    # the plots' panel is a tab stop exactly when it has to be scrolled
+    assert pg.evaluate(
+        "(b => (b.scrollHeight > b.clientHeight + 1) === (b.getAttribute('tabindex') === '0'))"
+        "(document.getElementById('plots'))"
+    )
     # no sideways scrolling of the page, and every control can be scrolled to and hit
     assert pg.evaluate("document.documentElement.scrollWidth") <= width
     assert pg.evaluate(CONTROLS_REACHABLE) == []
@@ -804,9 +813,12 @@ SERIOUS = ("serious", "critical")
 def axe_violations(pg) -> list[dict]:
     """axe-core's serious and critical violations of the page (the JS of the installed
     axe-playwright-python package: nothing is downloaded)."""
-    axe = pytest.importorskip(
-        "axe_playwright_python.base", reason="axe-playwright-python is not installed"
-    )
+    try:
+        from axe_playwright_python import base as axe
+    except ImportError:  # like Chromium: required where the browser tests are (CI)
+        if os.environ.get("STUDIO_REQUIRE_BROWSER") == "1":
+            pytest.fail("axe-playwright-python is not installed (pip install -e '.[test]')")
+        pytest.skip("axe-playwright-python is not installed (pip install -e '.[test]')")
     pg.add_script_tag(content=axe.AXE_FILE_PATH.read_text())
     result = pg.evaluate(
         "axe.run(document, {iframes: false, resultTypes: ['violations']})"
