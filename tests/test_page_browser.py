@@ -763,6 +763,8 @@ def test_plain_words_introduction_tooltips_labels_presets_and_order(browser, ser
     intro.wait_for(state="visible")
     assert intro.locator("ol > li").count() == 5
     pg.wait_for_function("window.studio && window.studio.ready === true", timeout=30_000)
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    pg.screenshot(path=str(ARTIFACTS / "introduction-1440x900.png"))
     pg.locator("#intro-close").click()
     assert intro.is_hidden()
     pg.reload()
