@@ -406,3 +406,26 @@ def test_rest_api_refuses_every_case_with_a_4xx_naming_the_file(cases, dataset, 
     grown_mib = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - rss_before) / 1024
     assert grown_mib < 300, f"the server's memory grew by {grown_mib:.0f} MiB"
     assert time.perf_counter() - start < 30
+
+
+def test_bombs_never_take_the_memory_they_claim(cases, dataset, tmp_path):
+    """Peak Python allocations (tracemalloc: every thread, the server's included) while each
+    bomb is uploaded: far below what the bombs expand to (512 MiB to 8 EiB)."""
+    import tracemalloc
+
+    from studio.server import create_app
+
+    bombs = [c for c in cases if "bomb" in c.name or "liar" in c.name or c.name in OVER_THE_LIMIT]
+    assert len(bombs) >= 8
+    folder = tmp_path / "data"
+    shutil.copytree(dataset, folder)
+    with TestClient(create_app(folder)) as client:
+        for case in bombs:
+            tracemalloc.start()
+            try:
+                r = _post(client, "/api/recordings", case)
+                _, peak = tracemalloc.get_traced_memory()
+            finally:
+                tracemalloc.stop()
+            assert r.status_code == 400, (case.name, r.text)
+            assert peak < 100 * MIB, f"{case.name}: peak {peak / MIB:.0f} MiB"
