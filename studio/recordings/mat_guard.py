@@ -19,6 +19,7 @@ import os
 import struct
 import zlib
 from pathlib import Path
+from typing import BinaryIO
 
 import scipy.io
 
@@ -88,7 +89,9 @@ def check_mat(path: str | Path, limits: ReadLimits) -> None:
     limits.check_bytes(str(path), total, "its variables declare")
 
 
-def _check_variable(path: Path, name: str, shape: tuple[int, ...], item: int, limits) -> int:
+def _check_variable(
+    path: Path, name: str, shape: tuple[int, ...], item: int, limits: ReadLimits
+) -> int:
     """The declared size [bytes] of one variable, after checking it against ``limits``."""
     where = f"{path}: variable {name[:40]!r} {shape}"
     limits.check_samples(where, max(shape, default=0))
@@ -129,7 +132,7 @@ def _parse_matrix_header(body: bytes, order: str) -> tuple[str, tuple[int, ...],
     return name.decode("latin1"), tuple(shape), _ITEM_BYTES.get(mclass, 8)
 
 
-def _check_v5(fh, order: str, path: Path, limits: ReadLimits) -> None:
+def _check_v5(fh: BinaryIO, order: str, path: Path, limits: ReadLimits) -> None:
     """Walk the top-level elements of a MATLAB 5 file: headers checked, data counted."""
     declared = inflated = 0
     while len(tag := fh.read(8)) == 8:
@@ -150,7 +153,15 @@ def _check_v5(fh, order: str, path: Path, limits: ReadLimits) -> None:
         fh.seek(nbytes + (-nbytes % 8), 1)
 
 
-def _check_compressed(fh, nbytes, order, path, limits, declared, inflated) -> tuple[int, int]:
+def _check_compressed(
+    fh: BinaryIO,
+    nbytes: int,
+    order: str,
+    path: Path,
+    limits: ReadLimits,
+    declared: int,
+    inflated: int,
+) -> tuple[int, int]:
     """Check one compressed variable: its header first, then what it inflates to.
 
     Returns:

@@ -56,6 +56,7 @@ def commit_batch(staging: Path, folder: Path, names: Sequence[str]) -> list[Path
     names = list(names)
     manifest = staging / MANIFEST
     atomic_write_text(manifest, json.dumps({"files": names, "dir": FILES_DIR}))
+    _fsync_dir(staging)  # the commit point is on disk before anything moves
     moved: list[str] = []
     try:
         for name in names:
@@ -66,8 +67,18 @@ def commit_batch(staging: Path, folder: Path, names: Sequence[str]) -> list[Path
             os.replace(folder / name, staging / FILES_DIR / name)
         manifest.unlink()
         raise
+    _fsync_dir(folder)  # the renames are on disk before the manifest goes
     manifest.unlink()
     return [folder / n for n in names]
+
+
+def _fsync_dir(folder: Path) -> None:
+    """Flush a folder's entries (renames, new files) to disk: a power cut keeps them."""
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 def _manifest(staging: Path) -> dict | None:
