@@ -125,14 +125,26 @@ def test_fit_all_stops_between_grasps_once_cancelled(data):
 # ----------------------------------------------------------------------------- work budget
 def test_a_fit_over_the_work_budget_is_400_naming_the_parameters(data):
     client = TestClient(create_app(data))
-    big = {"c": 30, "n_steps": 200, "method": "gk"}
+    big = {"c": 30, "n_steps": 200, "method": "gk", "max_iter": 1000}
     for path, body in (("/api/fit/all", big), ("/api/fit", {**big, "label": "cylinder"})):
         r = client.post(path, json=body)
         assert r.status_code == 400, r.text
         message = r.json()["error"]
-        assert "limit of 12,000,000" in message
-        assert "n_steps 200" in message and "c 30" in message and "max_iter 300" in message
+        assert "limit of 20,000,000" in message
+        assert "n_steps 200" in message and "c 30" in message and "max_iter 1000" in message
     assert client.post("/api/fit/all", json={"c": 4}).status_code == 200
+
+
+def test_a_fit_all_over_the_time_limit_stops_between_grasps(data):
+    app = create_app(data, fit_timeout=0.0)  # every grasp takes longer than that
+    client = TestClient(app)
+    r = client.post("/api/fit/all", json={"c": 4}, headers={"studio-session": "slow"})
+    assert r.status_code == 400, r.text
+    message = r.json()["error"]
+    assert "with 1 of 3 grasps fitted" in message and "time limit of 0 s" in message
+    assert "--fit-timeout" in message
+    models = client.get("/api/models", headers={"studio-session": "slow"}).json()
+    assert models["grasps"] == []  # the library is unchanged
 
 
 def test_the_work_budget_is_configurable(data):

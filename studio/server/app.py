@@ -36,6 +36,7 @@ from studio.saved_sessions import DatasetMismatchError, SessionExistsError
 from studio.server.errors import NotFoundError, UploadTooLargeError
 from studio.server.security import AccessMiddleware, AccessPolicy
 from studio.server.state import (
+    DEFAULT_FIT_TIMEOUT,
     DEFAULT_MAX_WORK,
     DEFAULT_QUEUE,
     ServerBusyError,
@@ -270,6 +271,7 @@ def create_app(
     cache_bytes: int | None = None,
     max_work: int = DEFAULT_MAX_WORK,
     body_timeout: float = DEFAULT_BODY_TIMEOUT,
+    fit_timeout: float = DEFAULT_FIT_TIMEOUT,
 ) -> FastAPI:
     """Build the studio's web app on a dataset folder.
 
@@ -291,6 +293,7 @@ def create_app(
         max_work: the largest fit accepted, demonstrations x n_steps x c x max_iter (400
             beyond, naming the parameters to lower).
         body_timeout: seconds a request body may take to arrive (408 beyond).
+        fit_timeout: seconds a fit/all may take; past it, it stops at the next grasp (400).
 
     Raises:
         FormatError: ``data_dir`` is not a folder.
@@ -307,6 +310,7 @@ def create_app(
         Path(data_dir), max_upload_bytes, library, sessions_dir, workers, queue, cache_bytes
     )
     state.max_work = int(max_work)
+    state.fit_timeout = float(fit_timeout)
     app = FastAPI(
         title="Grasp Studio",
         version=__version__,

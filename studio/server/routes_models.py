@@ -9,6 +9,7 @@ value (the library's own rule restarts it when the parameters change).
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from typing import Annotated, Any
 
 import numpy as np
@@ -167,7 +168,7 @@ async def fit_all(
     def work(job: Job) -> FitAllResponse:
         ws = state.workspace(session)
         start = time.perf_counter()
-        lib = ws.fit_all(spec, progress=job.check)
+        lib = ws.fit_all(spec, progress=_time_limited(job, state.fit_timeout))
         seconds = time.perf_counter() - start
         state.commit(session, ws)
         for label in lib.labels:
@@ -177,6 +178,28 @@ async def fit_all(
         )
 
     return await state.run(request, work)
+
+
+def _time_limited(job: Job, limit_s: float) -> Callable[[str, int, int], None]:
+    """A fit/all ``progress`` callback: stop when cancelled, or when the fits have taken
+    longer than ``limit_s`` with grasps left (ParameterError, 400; the library is unchanged).
+
+    The work budget (check_work) refuses a too large fit/all before it starts; this bounds
+    one that the estimate let through on a slow or loaded machine.
+    """
+    start = time.monotonic()
+
+    def progress(_label: str, done: int, total: int) -> None:
+        job.check()
+        elapsed = time.monotonic() - start
+        if elapsed > limit_s and done < total:
+            raise ParameterError(
+                f"fit/all stopped after {elapsed:.0f} s with {done} of {total} grasps fitted: "
+                f"over this server's time limit of {limit_s:g} s (studio serve --fit-timeout); "
+                "lower n_steps, c or max_iter; the library is unchanged"
+            )
+
+    return progress
 
 
 def primitive_of(lib: GraspLibrary, grasp: str) -> GraspPrimitive:

@@ -98,9 +98,16 @@ def add_parser(sub) -> None:
         "--max-work",
         type=int,
         default=None,
-        help="largest fit accepted: demonstrations x n_steps x c x max_iter x 0.5 (fce, fcm) "
-        "or x c/10 (gk); default 12,000,000, about 20 s on 2 cores; a larger fit is refused "
-        "with 400 naming the parameters to lower",
+        help="largest fit accepted: demonstrations x n_steps x c x max_iter x 0.5 (fce, "
+        "fcm) or x c/10 (gk); default 20,000,000; a larger fit is refused with 400 naming the "
+        "parameters to lower",
+    )
+    p.add_argument(
+        "--fit-timeout",
+        type=float,
+        default=30.0,
+        help="seconds a fit/all may take; past it, it stops at the next grasp with 400 "
+        "(default 30)",
     )
     p.add_argument(
         "--cache-mb",
@@ -195,6 +202,7 @@ def _check_limits(args: argparse.Namespace) -> None:
         "--cache-mb": args.cache_mb,
         "--header-timeout": args.header_timeout,
         "--body-timeout": args.body_timeout,
+        "--fit-timeout": args.fit_timeout,
         "--max-connections": args.max_connections,
     }
     if args.workers is not None:
@@ -256,6 +264,7 @@ def run(args: argparse.Namespace) -> int:
         cache_bytes=int(args.cache_mb * 2**20),
         max_work=args.max_work or DEFAULT_MAX_WORK,
         body_timeout=args.body_timeout,
+        fit_timeout=args.fit_timeout,
     )
     store = app.state.studio.store
     host = f"[{args.host}]" if ":" in args.host else args.host

@@ -1,9 +1,13 @@
-"""Server state: the shared dataset on disk, per-session grasp libraries, event hooks.
+"""Server state: the shared dataset on disk, per-session grasp libraries, the fit pool,
+event hooks.
 
 The dataset (:class:`~studio.dataset_store.DatasetStore`: the recordings and their cached
-derived arrays) is loaded once and shared by every client. Each session (``studio-session``
-header or cookie) has its own library; a route works on ``state.workspace(session)``, the
-application core's view of both, and keeps the library it leaves with ``state.commit``.
+derived arrays, bounded by bytes) is loaded once and shared by every client. Each session
+(``studio-session`` header or cookie) has its own library (:class:`SessionLibraries`: the
+most recent in memory, the others kept on disk); a route works on
+``state.workspace(session)``, the application core's view of both, and keeps the library it
+leaves with ``state.commit``. Fits run through ``await state.run(request, work)``: in the
+bounded :class:`WorkPool` (503 when full), cancelled when the client leaves.
 """
 
 from __future__ import annotations
@@ -32,12 +36,14 @@ MAX_SESSIONS = 64
 """Session libraries held in memory; the least recently used beyond are kept on disk."""
 MAX_SPILL_BYTES = 256 * 2**20
 """Disk the libraries kept on disk may use; beyond, the least recently used are removed."""
+DEFAULT_FIT_TIMEOUT = 30.0
+"""Seconds a fit/all may take before it stops (checked between grasps; 400)."""
 DEFAULT_QUEUE = 8
 """Fits waiting for a worker beyond those running; one more is answered 503."""
 POLL_SECONDS = 0.05
 """How often a waiting request checks whether its client left."""
 SPILL_FOLDER = ".libraries"
-DEFAULT_MAX_WORK = 12_000_000
+DEFAULT_MAX_WORK = 20_000_000
 """The largest fit accepted (routes_models.estimated_work: demonstrations x n_steps x c x
 max_iter x the method's weight), about 20 s on a 2-core machine; a fit/all of the demo
 data at c = 30, n_steps = 200, gk (972,000,000) took 119 s and more before this limit."""
@@ -325,6 +331,7 @@ class StudioState:
         self.sessions = SessionLibraries(library, spill_dir=self.sessions_dir / SPILL_FOLDER)
         self.pool = WorkPool(workers, queue)
         self.max_work = DEFAULT_MAX_WORK  # create_app sets the server's
+        self.fit_timeout = DEFAULT_FIT_TIMEOUT
         self.events = Events()
         self.viewer: Any = None
         self.access: Any = None  # the AccessPolicy studio serve installed, if any
