@@ -139,6 +139,9 @@ PARAMS: tuple[Param, ...] = (
           options=("centres", "knn", "model")),
     Param("neighbours", int, 0, "k of the knn classifier (0: chosen by leave-one-out "
           "inside the training demonstrations)", "recognition", 0, 50),
+    Param("reject", float, 0.0, "answer unknown when the nearest grasp is farther than this "
+          "quantile of the library's own held-out demonstrations from theirs (0: never; "
+          "0.99: farther than 99 % of them)", "recognition", 0.0, 1.0),
 )  # fmt: skip
 """The parameter table, in the order options and forms show them."""
 
@@ -174,6 +177,7 @@ class ModelSpec:
     norm: str = _default("norm")
     classifier: str = _default("classifier")
     neighbours: int = _default("neighbours")
+    reject: float = _default("reject")
 
     def __post_init__(self) -> None:
         for p in PARAMS:

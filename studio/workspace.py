@@ -282,6 +282,7 @@ class Workspace:
         names: Sequence[str] | None = None,
         classifier: str | None = None,
         neighbours: int | None = None,
+        reject: float | None = None,
     ) -> list[Classification]:
         """Rank every grasp model of the library for each target.
 
@@ -294,6 +295,8 @@ class Workspace:
             names: names of recordings given as values (default ``recording 1``, ...).
             classifier, neighbours: the library's when None
                 (:mod:`studio.recognition.classifiers`).
+            reject: answer ``unknown`` below this calibrated probability (the library's
+                when None).
         """
         if not self.library.labels:
             raise ParameterError("the library holds no grasp models; fit or import some first")
@@ -325,6 +328,7 @@ class Workspace:
             normalised=normalised,
             classifier=classifier,
             neighbours=neighbours,
+            reject=reject,
         )
         norm = norm or self.library.spec.norm
         features = features or self.library.spec.features

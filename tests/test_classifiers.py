@@ -177,6 +177,7 @@ def test_knn_on_joint_centres_recognises_ninapro_held_out(tmp_path):
 def test_calibrated_probabilities_are_fitted_on_other_folds():
     from studio.recognition.calibration import (
         cross_fitted,
+        distance_rejection,
         expected_calibration_error,
         fit_temperature,
         softmax,
@@ -198,9 +199,12 @@ def test_calibrated_probabilities_are_fitted_on_other_folds():
     assert len(temps) == 5 and all(0.3 * t < x < 3 * t for x in temps)
     sharp = softmax(dist, t / 50)
     assert expected_calibration_error(probs, true) < expected_calibration_error(sharp, true)
-    rejected, rate = with_rejection(probs, true, 0.6)
-    assert 0.0 < rejected < 1.0 and rate > np.mean(np.argmax(probs, axis=1) == true)
-    assert with_rejection(probs, true, 0.0)[0] == 0.0
+    far = distance_rejection(dist, true, folds, 0.5)
+    assert 0.0 < far.mean() < 0.6
+    assert distance_rejection(dist, true, folds, 1.0).sum() < far.sum()
+    rejected, rate = with_rejection(probs, true, far)
+    assert rejected == pytest.approx(far.mean()) and 0.0 < rate <= 1.0
+    assert with_rejection(probs, true, np.zeros(400, dtype=bool))[0] == 0.0
 
 
 @pytest.mark.parametrize(
@@ -226,3 +230,17 @@ def test_no_probabilities_where_no_temperature_can_be_fitted(recordings):
     res = ws.classify(list(recordings)[:1])[0]
     assert res.ranking.probabilities == ()
     assert res.to_dict()["ranking"][0]["probability"] is None
+
+
+def test_a_grasp_not_in_the_library_is_answered_unknown(recordings):
+    """Leave one grasp out: with reject = 0.99 every recording of the missing grasp is
+    unknown, the known grasps' held-out recordings are not."""
+    known = {k: r for k, r in recordings.items() if r.label != "small_plane"}
+    new = [r for r in recordings.values() if r.label == "small_plane"]
+    ws = Workspace.of_recordings(known)
+    ws.fit_all(ModelSpec(n_clusters=6, reject=0.99))
+    assert all(c.best == "unknown" and c.to_dict()["rejected"] for c in ws.classify(new))
+    kept = ws.classify(list(known))
+    assert np.mean([c.best != "unknown" for c in kept]) >= 0.95
+    assert kept[0].to_dict()["best"] in (*GRASPS, "unknown")
+    assert all(c.best != "unknown" for c in ws.classify(new, reject=0.0))

@@ -149,9 +149,10 @@ def run(args: argparse.Namespace) -> int:
         print(
             f"ts probabilities (softmax over distances, temperature fitted on the other folds): "
             f"calibration error {100 * cal['ece_calibrated']:.1f} % (N^-2 confidences "
-            f"{100 * cal['ece_confidences']:.1f} %); answering unknown below "
-            f"p = {cal['reject_below']:.2f} rejects {100 * cal['rejected']:.1f} % and "
-            f"recognises {100 * cal['accepted_rate']:.1f} % of the rest"
+            f"{100 * cal['ece_confidences']:.1f} %); answering unknown beyond the "
+            f"{cal['reject']:.2f} quantile of the own-grasp distances rejects "
+            f"{100 * cal['rejected']:.1f} % and recognises {100 * cal['accepted_rate']:.1f} % "
+            "of the rest"
         )
     if evaluation.tuned:
         counts = Counter(evaluation.tuned)

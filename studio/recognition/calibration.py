@@ -74,10 +74,28 @@ def expected_calibration_error(probs: np.ndarray, true: np.ndarray, bins: int = 
     return float(np.abs(conf_sum - right_sum).sum() / len(true))
 
 
-def with_rejection(probs: np.ndarray, true: np.ndarray, threshold: float) -> tuple[float, float]:
-    """Answering "unknown" below ``threshold`` probability: the fraction of recordings
-    rejected and the mean per-class rate of the accepted ones (nan: none accepted)."""
-    accepted = probs.max(axis=1) >= threshold
+def distance_rejection(
+    dist: np.ndarray, true: np.ndarray, folds: Sequence[np.ndarray], quantile: float
+) -> np.ndarray:
+    """Which recordings ``reject`` answers "unknown" (R,): those whose best distance is
+    above the ``quantile`` of the other folds' recordings' distances to their own class
+    (held out, as a library compares with its own demonstrations' held-out distances)."""
+    own = dist[np.arange(len(true)), true]
+    out = np.zeros(len(true), dtype=bool)
+    for test in folds:
+        rest = np.setdiff1d(np.arange(len(true)), test)
+        finite = own[rest][np.isfinite(own[rest])]
+        if finite.size:
+            out[test] = dist[test].min(axis=1) > np.quantile(finite, quantile)
+    return out
+
+
+def with_rejection(
+    probs: np.ndarray, true: np.ndarray, rejected: np.ndarray
+) -> tuple[float, float]:
+    """The fraction of recordings ``rejected`` (R,) and the mean per-class rate of the
+    accepted ones (nan: none accepted)."""
+    accepted = ~np.asarray(rejected, dtype=bool)
     right = probs.argmax(axis=1) == true
     rates = [right[accepted & (true == c)].mean() for c in np.unique(true[accepted])]
     return float(1.0 - accepted.mean()), float(np.mean(rates)) if rates else float("nan")

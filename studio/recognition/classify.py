@@ -15,7 +15,7 @@ not a calibrated probability.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -47,6 +47,9 @@ NORMS = PARAM_BY_NAME["norm"].options
 ``fro``: Frobenius (the paper calls its norm Euclidean)."""
 DEFAULT_NORM = PARAM_BY_NAME["norm"].default
 
+UNKNOWN = "unknown"
+"""The answer for a recording unlike every grasp (see ``reject``)."""
+
 Refit = Callable[[GraspPrimitive, str], GraspPrimitive]
 """``refit(primitive, content_hash)``: the primitive fitted again without that recording."""
 
@@ -61,11 +64,13 @@ class Ranking:
         confidences: the membership of the recording in each class (sums to 1).
         probabilities: calibrated probabilities of each class (softmax over the distances,
             temperature fitted on the library's own demonstrations held out one at a time;
-            :func:`library_temperature`), empty where no temperature could be fitted.
+            :func:`library_calibration`), empty where no temperature could be fitted.
         seen_in_training: grasps whose library model was fitted on this recording.
         held_out: those grasps were ranked by their model without the recording.
         left_out: grasps with no model left once the recording is held out (it was
             their only demonstration).
+        rejected: the best grasp is farther than the rejection threshold, so the answer
+            is ``UNKNOWN`` (the ranking is still there).
     """
 
     classes: tuple[str, ...]
@@ -75,10 +80,12 @@ class Ranking:
     seen_in_training: tuple[str, ...] = ()
     held_out: bool = False
     left_out: tuple[str, ...] = field(default=())
+    rejected: bool = False
 
     @property
     def best(self) -> str:
-        return self.classes[0]
+        """The answer: the best-ranked class, or ``UNKNOWN`` when rejected."""
+        return UNKNOWN if self.rejected else self.classes[0]
 
     @property
     def answer(self) -> str:
@@ -98,6 +105,7 @@ class Ranking:
             "held_out": self.held_out or not self.seen_in_training,
             "seen_in_training": list(self.seen_in_training),
             "left_out": list(self.left_out),
+            "rejected": self.rejected,
             "answer": self.answer,
             "ranking": [
                 {"grasp": c, "norm": n, "confidence": p, "probability": q}
@@ -191,13 +199,27 @@ def rank_norms(
     )
 
 
-def library_temperature(
+def library_calibration(
     library: GraspLibrary, classifier: str, features: str, norm: str, neighbours: int
-) -> float | None:
+) -> tuple[float, np.ndarray] | None:
     """The softmax temperature of the library's distances, fitted on its own
     demonstrations each held out from its grasp (:func:`~studio.recognition.calibration.
-    fit_temperature`); None where that cannot be done (the ``model`` classifier, pooled
-    models, a grasp of one demonstration only, or a library of one grasp)."""
+    fit_temperature`), and those demonstrations' held-out distances to their own grasp,
+    sorted (what ``reject`` compares with); None where that cannot be done (the ``model``
+    classifier, pooled models, a grasp of one demonstration only, or one grasp)."""
+    found = _held_out_library_distances(library, classifier, features, norm, neighbours)
+    if found is None:
+        return None
+    dist, codes = found
+    own = np.sort(dist[np.arange(len(codes)), codes])
+    return fit_temperature(dist, codes), own[np.isfinite(own)]
+
+
+def _held_out_library_distances(
+    library: GraspLibrary, classifier: str, features: str, norm: str, neighbours: int
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """Distances (D, L) of every library demonstration held out from its grasp, and the
+    index of its grasp (D,); None where they cannot be computed."""
     if classifier == "model" or len(library.labels) < 2:
         return None
     if any(library[c].combine == "pooled" for c in library.labels):
@@ -215,19 +237,19 @@ def library_temperature(
                 rows[keep], kept, rows[i : i + 1], "knn", norm, neighbours
             )
             dist[i, [library.labels.index(c) for c in classes]] = d[0]
-        return fit_temperature(dist, codes)
+        return dist, codes
     onehot = codes[:, None] == np.arange(len(library.labels))[None, :]  # (D, L)
     if library.combine == "nearest":
         pair = matrix_norms(rows[:, None] - rows[None], norm)  # (D, D)
         np.fill_diagonal(pair, np.inf)
         dist = np.stack([pair[:, codes == c].min(axis=1) for c in range(len(library.labels))], 1)
-        return fit_temperature(dist, codes)
+        return dist, codes
     sums = np.stack([rows[codes == c].sum(axis=0) for c in range(len(library.labels))])
     counts = np.bincount(codes).astype(float)
     means = sums / counts[:, None, None, None]  # (L, 5, c, k)
     own = (sums[codes] - rows) / (counts[codes] - 1)[:, None, None, None]  # without itself
     centres = np.where(onehot[..., None, None, None], own[:, None], means[None])
-    return fit_temperature(matrix_norms(centres - rows[:, None], norm), codes)
+    return matrix_norms(centres - rows[:, None], norm), codes
 
 
 def held_out_norms(
@@ -381,6 +403,7 @@ def classify(
     normalised: tuple[np.ndarray, np.ndarray] | None = None,
     classifier: str | None = None,
     neighbours: int | None = None,
+    reject: float | None = None,
 ) -> list[Ranking]:
     """Rank every grasp model of ``library`` for each recording (one vectorised batch).
 
@@ -397,7 +420,37 @@ def classify(
             (R, N, 20), when the caller has them cached.
         classifier, neighbours: the library spec's when None (see
             :mod:`studio.recognition.classifiers`).
+        reject: answer ``UNKNOWN`` where the best grasp is farther than this quantile of
+            the library's own demonstrations, each held out, are from their grasp (the
+            library spec's when None; 0: never; 0.99: farther than 99 % of them; no
+            effect where those distances cannot be computed, see
+            :func:`library_calibration`).
     """
+    reject = library.spec.reject if reject is None else float(reject)
+    rankings, own = _rankings(
+        recordings, library, norm, merge_groups, features, in_sample, refit, normalised,
+        classifier, neighbours,
+    )  # fmt: skip
+    if reject <= 0 or own is None or not len(own):
+        return rankings
+    limit = float(np.quantile(own, reject))
+    return [replace(r, rejected=True) if r.norms[0] > limit else r for r in rankings]
+
+
+def _rankings(
+    recordings: Sequence[Recording],
+    library: GraspLibrary,
+    norm: str | None,
+    merge_groups: Sequence[Sequence[str]],
+    features: str | None,
+    in_sample: bool,
+    refit: Refit | None,
+    normalised: tuple[np.ndarray, np.ndarray] | None,
+    classifier: str | None,
+    neighbours: int | None,
+) -> tuple[list[Ranking], np.ndarray | None]:
+    """:func:`classify` before rejection; also the library's held-out own-grasp distances
+    (:func:`library_calibration`)."""
     norm = library.spec.norm if norm is None else norm
     features = library.spec.features if features is None else features
     classifier = library.spec.classifier if classifier is None else classifier
@@ -414,7 +467,8 @@ def classify(
         tips, q = normalised_fingertips(recordings, library.n_steps, with_joints=True)
     else:
         tips, q = normalised
-    temperature = library_temperature(library, classifier, features, norm, neighbours)
+    calibrated = library_calibration(library, classifier, features, norm, neighbours)
+    temperature, own = calibrated if calibrated is not None else (None, None)
     if classifier in ("knn", "model"):
         if classifier == "knn":
             V = recording_centres(tips, q, library.model_params, features)
@@ -424,7 +478,7 @@ def classify(
         else:
             traj = trajectories(tips, q[:, :, FINGER_JOINT_COLUMNS].transpose(0, 2, 1, 3), features)
             scored = trajectory_norms(library, recordings, traj, features, norm, in_sample, refit)
-        return [
+        ranked = [
             rank_norms(
                 row,
                 library.labels,
@@ -436,6 +490,7 @@ def classify(
             )
             for row, seen, left_out in scored
         ]
+        return ranked, own
     V = recording_centres(tips, q, library.model_params, features)
     base = model_norms(library, V, norm, features)
     out = []
@@ -460,4 +515,4 @@ def classify(
                 left_out=left_out,
             )
         )
-    return out
+    return out, own

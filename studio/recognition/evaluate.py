@@ -142,7 +142,9 @@ def evaluate_recordings(
             neighbours=spec.neighbours,
         )
         predicted = [classes[i] for i in np.argmin(dist, axis=1)]
-        calibration = calibration_summary(dist, [classes.index(x) for x in labels], test_sets)
+        calibration = calibration_summary(
+            dist, [classes.index(x) for x in labels], test_sets, spec.reject or REJECT_QUANTILE
+        )
     results = [merged_result("ts", labels, predicted, merger, time.perf_counter() - start)]
     factories = {"hmm": HMMClassifier, "dtw": DTWNearestNeighbour}
     for name in baseline_names:
@@ -166,18 +168,25 @@ def evaluate_recordings(
     )
 
 
-REJECT_BELOW = 0.5
-"""The probability under which the evaluation's rejection figures answer "unknown"."""
+REJECT_QUANTILE = 0.99
+"""The evaluation's rejection figures where the spec has no ``reject``: "unknown" beyond
+the 99 % quantile of the other folds' own-grasp distances."""
 
 
 def calibration_summary(
-    dist: np.ndarray, true: Sequence[int], folds: Sequence[np.ndarray]
+    dist: np.ndarray,
+    true: Sequence[int],
+    folds: Sequence[np.ndarray],
+    reject: float = REJECT_QUANTILE,
 ) -> dict[str, float]:
     """How readable the TS scores are: the median cross-fitted softmax temperature, the
     expected calibration error of the N^-2 confidences and of the calibrated probabilities,
-    and the rejection at ``REJECT_BELOW`` (fraction rejected, rate of the accepted)."""
+    and answering unknown by the ``reject`` quantile (the spec's, else
+    ``REJECT_QUANTILE``; see :func:`~studio.recognition.calibration.distance_rejection`):
+    fraction rejected, rate of the accepted."""
     from studio.recognition.calibration import (
         cross_fitted,
+        distance_rejection,
         expected_calibration_error,
         with_rejection,
     )
@@ -185,12 +194,12 @@ def calibration_summary(
 
     t = np.asarray(true)
     probs, temps = cross_fitted(dist, t, folds)
-    rejected, accepted_rate = with_rejection(probs, t, REJECT_BELOW)
+    rejected, accepted_rate = with_rejection(probs, t, distance_rejection(dist, t, folds, reject))
     return {
         "temperature": float(np.median(temps)),
         "ece_confidences": expected_calibration_error(confidences(dist), t),
         "ece_calibrated": expected_calibration_error(probs, t),
-        "reject_below": REJECT_BELOW,
+        "reject": reject,
         "rejected": rejected,
         "accepted_rate": accepted_rate,
     }
