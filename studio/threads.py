@@ -1,15 +1,17 @@
 """BLAS threads during fits: one, unless asked otherwise.
 
 The fits multiply small matrices (a few hundred rows by a few columns) many times; a
-multi-threaded BLAS spends more on waking and synchronising its threads than on the
-arithmetic, and several fits side by side (the server's worker pool) then fight over the
-cores. Measured in ``benchmarks/bench_blas_threads.py``: one BLAS thread is several times
-faster and gives the same result. :func:`fit_threads` caps the BLAS pools for the duration
-of a fit (``threadpoolctl``); ``STUDIO_BLAS_THREADS=N`` sets another cap (``0``: no cap,
-the library's default).
+multi-threaded BLAS can spend more on waking and synchronising its threads than on the
+arithmetic, and several fits side by side (the server's worker pool, one fit per core) then
+oversubscribe the cores. Issue 11 measured a 100-demonstration fingertip fit at 0.81-1.74 s
+with the default BLAS threads against 0.044 s with one, under load;
+``benchmarks/bench_blas_threads.py`` repeats the comparison (on the rewritten clustering the
+two are within noise of each other, and give bit-identical results). :func:`fit_threads`
+caps the BLAS pools for the duration of a fit (``threadpoolctl``); ``STUDIO_BLAS_THREADS=N``
+sets another cap (``0``: no cap, the library's default).
 
-The cap is process-wide while it is held (BLAS pools are global), so nested and concurrent
-holders are counted and the previous limits come back when the last one leaves.
+The cap is process-wide while it is held (OpenBLAS's pool is global), so nested and
+concurrent holders are counted and the previous limits come back when the last one leaves.
 """
 
 from __future__ import annotations
