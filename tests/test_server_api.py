@@ -384,3 +384,22 @@ def test_openapi_docs(client):
         assert path in paths
     assert client.get("/docs").status_code == 200
     error_of(client.get("/api/nothing"), 404)
+
+
+def test_start_up_removes_what_a_crash_left(data_dir, tmp_path):
+    from studio.recordings.staging import STAGING_PREFIX
+
+    work = tmp_path / "data"
+    shutil.copytree(data_dir, work)
+    staged = work / f"{STAGING_PREFIX}crashed"
+    (staged / "out").mkdir(parents=True)
+    shutil.copy(work / "cylinder__op1__00.mcap", staged / "out" / "half.mcap")  # no manifest
+    (work / ".lib.json.tmp").write_text("{")
+    (tmp_path / ".session.studio.json.tmp").write_text("{")  # in the sessions folder
+    before = sorted(p.name for p in work.glob("*.mcap"))
+    with TestClient(create_app(work)) as c:
+        cleaned = c.app.state.studio.cleaned
+        assert any("not committed" in line for line in cleaned), cleaned
+        assert len(c.get("/api/recordings").json()["recordings"]) == len(before)
+    assert sorted(p.name for p in work.iterdir()) == before
+    assert not (tmp_path / ".session.studio.json.tmp").exists()

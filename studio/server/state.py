@@ -29,6 +29,7 @@ from studio.dataset_store import DatasetStore as DatasetStore
 from studio.errors import StudioError
 from studio.primitives import GraspLibrary
 from studio.primitives.library import parse_json
+from studio.recordings.staging import clean_leftovers
 from studio.session_ids import check_session
 from studio.workspace import Workspace
 
@@ -325,9 +326,16 @@ class StudioState:
         queue: int = DEFAULT_QUEUE,
         cache_bytes: int | None = None,
     ) -> None:
+        # what a crash left (staging folders, temporary files) is finished or removed before
+        # anything is read: only at start-up, when no other process writes here
+        self.cleaned = clean_leftovers(Path(data_dir)) if Path(data_dir).is_dir() else []
         self.store = DatasetStore(Path(data_dir), cache_bytes=cache_bytes)
         self.max_upload_bytes = int(max_upload_bytes)
         self.sessions_dir = Path(sessions_dir) if sessions_dir else self.store.folder.parent
+        if self.sessions_dir.is_dir():
+            self.cleaned += clean_leftovers(self.sessions_dir)
+        for line in self.cleaned:
+            logging.getLogger("studio.server").warning("start-up: %s", line)
         self.sessions = SessionLibraries(library, spill_dir=self.sessions_dir / SPILL_FOLDER)
         self.pool = WorkPool(workers, queue)
         self.max_work = DEFAULT_MAX_WORK  # create_app sets the server's
