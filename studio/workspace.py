@@ -207,7 +207,7 @@ class Workspace:
         )
         return prim, tips
 
-    @fit_threads()  # one BLAS thread: faster, the same result (studio.threads)
+    @fit_threads()  # one BLAS thread per fit: the pool's workers share the cores
     def explore(
         self,
         spec: ModelSpec,
@@ -227,7 +227,7 @@ class Workspace:
         self.library, restarted = self.library.with_primitives(primitives)
         return restarted
 
-    @fit_threads()  # one BLAS thread: faster, the same result (studio.threads)
+    @fit_threads()  # one BLAS thread per fit: the pool's workers share the cores
     def fit(
         self,
         spec: ModelSpec,
@@ -240,7 +240,7 @@ class Workspace:
         restarted = self.add_to_library(found.primitive)
         return FitResult(found.primitive, found.recording_ids, found.tips, True, restarted)
 
-    @fit_threads()  # one BLAS thread: faster, the same result (studio.threads)
+    @fit_threads()  # one BLAS thread per fit: the pool's workers share the cores
     def fit_all(self, spec: ModelSpec, progress: Progress | None = None) -> GraspLibrary:
         """One primitive per grasp label of the dataset, as the new library."""
         labels = self.labels
@@ -271,7 +271,7 @@ class Workspace:
             )
         return self._fit_ids(prim.label, [by_hash[h] for h in rest], prim.spec)[0]
 
-    @fit_threads()  # one BLAS thread: faster, the same result (studio.threads)
+    @fit_threads()  # one BLAS thread per fit: the pool's workers share the cores
     def classify(
         self,
         targets: Sequence[str | Recording],
@@ -295,8 +295,9 @@ class Workspace:
             names: names of recordings given as values (default ``recording 1``, ...).
             classifier, neighbours: the library's when None
                 (:mod:`studio.recognition.classifiers`).
-            reject: answer ``unknown`` below this calibrated probability (the library's
-                when None).
+            reject: answer ``unknown`` when the nearest grasp is farther than this quantile
+                of the library's own held-out demonstrations (0: never; the library's when
+                None).
         """
         if not self.library.labels:
             raise ParameterError("the library holds no grasp models; fit or import some first")
@@ -337,7 +338,7 @@ class Workspace:
             for name, rec, rk in zip(shown, recs, rankings, strict=True)
         ]
 
-    @fit_threads()  # one BLAS thread: faster, the same result (studio.threads)
+    @fit_threads()  # one BLAS thread per fit: the pool's workers share the cores
     def evaluate(
         self,
         spec: ModelSpec,

@@ -94,6 +94,12 @@ def test_classify_and_evaluate_cli(tmp_path, demo, capsys):
     doc = json.loads(capsys.readouterr().out)
     assert [r["grasp"] for r in doc["results"][0]["ranking"]][0] == "penholder"
     assert len(doc["results"][0]["ranking"]) == 3
+    centres = {r["grasp"]: r["norm"] for r in doc["results"][0]["ranking"]}
+    assert main(["classify", str(held_out), "--models", str(lib), "--classifier", "knn",
+                 "--neighbours", "1", "--json"]) == 0  # fmt: skip
+    knn = json.loads(capsys.readouterr().out)["results"][0]["ranking"]
+    assert knn[0]["grasp"] == "penholder"
+    assert {r["grasp"]: r["norm"] for r in knn} != centres  # the option reached the ranking
     out = tmp_path / "report.json"
     png = tmp_path / "confusion.png"
     assert (

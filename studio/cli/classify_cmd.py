@@ -88,6 +88,9 @@ def run(args: argparse.Namespace) -> int:
         features=features,
         merge=args.merge,
         names=[n for n, _ in named],
+        classifier=args.spec_classifier,
+        neighbours=args.spec_neighbours,
+        reject=args.spec_reject,
     )
     if args.json:
         print_json(

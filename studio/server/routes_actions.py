@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import tempfile
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import numpy as np
 from fastapi import APIRouter, File, Form, Request, UploadFile
@@ -16,6 +16,7 @@ from studio.server.deps import Session, State
 from studio.server.ingest import ImportRequest, read_upload
 from studio.server.routes_models import check_work
 from studio.server.schemas import (
+    Classifier,
     ClassifyResponse,
     Features,
     Norm,
@@ -24,6 +25,7 @@ from studio.server.schemas import (
     error_responses,
 )
 from studio.server.state import Job, StudioState
+from studio.spec import PARAM_BY_NAME
 
 router = APIRouter(tags=["actions"])
 
@@ -52,6 +54,15 @@ async def classify(
     features: Annotated[
         Features | None, Form(description="fingertips, joints or both; default: the library's")
     ] = None,
+    classifier: Annotated[
+        Classifier | None, Form(description=PARAM_BY_NAME["classifier"].help)
+    ] = None,
+    neighbours: Annotated[
+        int | None, Form(ge=0, le=50, description=PARAM_BY_NAME["neighbours"].help)
+    ] = None,
+    reject: Annotated[
+        float | None, Form(ge=0.0, le=1.0, description=PARAM_BY_NAME["reject"].help)
+    ] = None,
     in_sample: Annotated[
         bool,
         Form(
@@ -76,12 +87,17 @@ async def classify(
     if not in_sample and lib.labels:  # a held-out answer refits a model without the recording
         most = max(int(p.n_demos_) for p in lib.primitives.values())
         check_work(state, lib.spec, most, "classify (the held-out refit)")
+    recognition: dict[str, Any] = {
+        "classifier": classifier,
+        "neighbours": neighbours,
+        "reject": reject,
+    }
 
     def work(job: Job) -> list[ClassifyResponse]:
         ws = state.workspace(session)
         if upload is None:
             assert recording_id is not None
-            results = ws.classify([recording_id], in_sample, norm, features, merge)
+            results = ws.classify([recording_id], in_sample, norm, features, merge, **recognition)
         else:
             req = ImportRequest(file=upload, format=format, sensor_map=sensor_map)
             with tempfile.TemporaryDirectory(prefix="studio-classify-") as folder:
@@ -91,7 +107,9 @@ async def classify(
                 f"{upload.filename}#{k}" if len(recs) > 1 else str(upload.filename)
                 for k in range(len(recs))
             ]
-            results = ws.classify(recs, in_sample, norm, features, merge, names=names)
+            results = ws.classify(
+                recs, in_sample, norm, features, merge, names=names, **recognition
+            )
         return [ClassifyResponse(**r.to_dict()) for r in results]
 
     return await state.run(request, work)

@@ -16,9 +16,11 @@ from studio.spec import PARAM_BY_NAME, PARAMS, ModelSpec, Param
 if TYPE_CHECKING:  # the choices come from studio.spec at run time
     Norm = str
     Features = str
+    Classifier = str
 else:
     Norm = Literal[PARAM_BY_NAME["norm"].options]
     Features = Literal[PARAM_BY_NAME["features"].options]
+    Classifier = Literal[PARAM_BY_NAME["classifier"].options]
 
 
 class _Strict(BaseModel):
