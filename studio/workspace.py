@@ -311,13 +311,9 @@ class Workspace:
                 recs.append(self.store.get(target))
                 shown.append(target)
         n_steps = self.library.n_steps
-        cached = [
-            self.store.normalised(t, n_steps) if isinstance(t, str) else None for t in targets
-        ]
-        if all(c is not None for c in cached):
-            normalised = (np.stack([c[0] for c in cached]), np.stack([c[1] for c in cached]))  # type: ignore[index]
-        else:
-            normalised = None
+        ids = [t for t in targets if isinstance(t, str)]
+        # recordings of the dataset: their normalised arrays come from the cache
+        normalised = self.normalised(ids, n_steps) if len(ids) == len(targets) else None
         rankings = classify(
             recs,
             self.library,
