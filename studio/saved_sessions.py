@@ -69,12 +69,22 @@ class DatasetMismatchError(StudioError):
     """A session saved on another dataset than the one being served (HTTP 409)."""
 
 
+RESERVED_NAMES = frozenset(
+    {"CON", "PRN", "AUX", "NUL", *(f"COM{i}" for i in range(10)), *(f"LPT{i}" for i in range(10))}
+)
+"""File names Windows reserves for devices (with any extension): refused as session names."""
+
+
 def check_name(name: str) -> str:
     """A session name: 1-64 letters, digits, ``_ . -``, starting with a letter or digit."""
     if not isinstance(name, str) or not _NAME_RE.fullmatch(name) or name.endswith(".."):
         raise ParameterError(
             f"session name must be 1-64 letters, digits, '_', '.' or '-', starting with a "
             f"letter or digit; got {str(name)[:80]!r}"
+        )
+    if name.split(".")[0].upper() in RESERVED_NAMES:
+        raise ParameterError(
+            f"session name {name!r} is a name some systems reserve for devices; choose another"
         )
     return name
 

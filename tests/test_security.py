@@ -219,7 +219,7 @@ def test_hostile_libraries_and_names_are_refused(tmp_path):
     broken["grasps"]["cylinder"]["duration"] = -1.0
     with pytest.raises(FormatError, match="duration"):
         GraspLibrary.from_dict(broken)
-    for name in ("abc\n", "a/b", "..", "x" * 65):
+    for name in ("abc\n", "a/b", "..", "x" * 65, "CON", "nul.json", "com1"):
         with pytest.raises(ParameterError):
             check_name(name)
     assert not valid_session("abc\n") and valid_session("abc")
