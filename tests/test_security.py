@@ -223,3 +223,35 @@ def test_hostile_libraries_and_names_are_refused(tmp_path):
         with pytest.raises(ParameterError):
             check_name(name)
     assert not valid_session("abc\n") and valid_session("abc")
+
+
+def test_the_viewer_port_shows_a_hand_only_to_the_pages_origin(tmp_path):
+    sys.path.insert(0, str(Path(__file__).parent))
+    from viewer_probe import connect_probe
+
+    from studio.server.routes_viewer import viewer_extension
+
+    app = create_app(
+        tmp_path,
+        access=AccessPolicy.for_listening("127.0.0.1"),
+        extensions=[viewer_extension(port=0)],
+    )
+    viewer = app.state.studio.viewer
+    try:
+        evil = connect_probe(viewer.port, "tab1", origin=EVIL)
+        try:
+            deadline = time.monotonic() + 10
+            while viewer.refused < 1:
+                assert time.monotonic() < deadline, "the cross-site viewer client was let in"
+                time.sleep(0.05)
+            assert viewer.clients("tab1") == 0
+        finally:
+            evil.close()
+        own = connect_probe(viewer.port, "tab1", origin=f"http://127.0.0.1:{viewer.port}")
+        try:
+            assert viewer.wait_for_clients("tab1", 1), "the page's own viewer was refused"
+            assert viewer.refused == 1
+        finally:
+            own.close()
+    finally:
+        viewer.stop()

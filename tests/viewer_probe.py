@@ -47,6 +47,7 @@ def connect_probe(
     session: str | None = None,
     host: str = "127.0.0.1",
     image_size: tuple[int, int] = (640, 480),
+    origin: str | None = None,
 ) -> Any:
     """A synchronous websocket client registered with viser as a viewer client.
 
@@ -55,6 +56,7 @@ def connect_probe(
         session: the session path ``/studio/<session>``; None connects on ``/``.
         host: the viser host.
         image_size: the canvas (width, height) [px] its camera message reports.
+        origin: an ``Origin`` header to send (a browser page's origin), or None.
 
     Returns:
         A ``websockets.sync.client.ClientConnection`` (close it when done).
@@ -68,6 +70,7 @@ def connect_probe(
         compression=None,
         max_size=None,
         open_timeout=5,
+        additional_headers=None if origin is None else {"Origin": origin},
     )
     ws.send(camera_message(image_size))
     return ws

@@ -280,6 +280,8 @@ def viewer_extension(
     def install(app: FastAPI, state: StudioState) -> None:
         if enabled:
             started = (viewer or HandViewer(host=host, port=port)).start()
+            if state.access is not None:  # the viser port answers to the page's origin only
+                started.admit = state.access.websocket_refusal
             state.viewer = started
             app.router.add_event_handler("shutdown", started.stop)
             weakref.finalize(app, started.stop)  # holds the viewer, not the app

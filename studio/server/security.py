@@ -103,6 +103,14 @@ class AccessPolicy:
             offered.append(cookie[TOKEN_COOKIE].value)
         return any(hmac.compare_digest(o.encode(), self.token.encode()) for o in offered)
 
+    def websocket_refusal(self, headers: dict[str, str], path: str) -> str | None:
+        """Why a WebSocket with these headers (lower-case names) and request path must be
+        refused, or None: the 3D viewer's port applies the same rules as the page's."""
+        raw = [(k.encode("latin-1"), v.encode("latin-1")) for k, v in headers.items()]
+        query = path.partition("?")[2].encode("latin-1")
+        refused = self.refusal({"type": "websocket", "headers": raw, "query_string": query})
+        return None if refused is None else refused[1]
+
     def refusal(self, scope: dict[str, Any]) -> tuple[int, str] | None:
         """(status, message) when the request must be refused, else None."""
         headers = {k.decode("latin-1"): v.decode("latin-1") for k, v in scope["headers"]}

@@ -18,6 +18,7 @@ import logging
 import threading
 import time
 from collections import OrderedDict
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -36,7 +37,7 @@ from studio.viewer.sessions import (
     check_session,
     session_from_path,
 )
-from studio.viewer.viser_access import connection_path
+from studio.viewer.viser_access import connection_headers, connection_path
 
 log = logging.getLogger("studio.viewer")
 
@@ -79,8 +80,12 @@ class HandViewer:
         self._hands: dict[int, tuple[str | None, ClientHand]] = {}
         self._lock = threading.RLock()  # the tables above and SessionView.clients; no viser
         self._object_seq = 0  # object requests so far (all sessions), under self._lock
+        self.refused = 0  # clients refused by ``admit``
         self._postures = LatestPostures(self._apply)
         self._server: Any = None
+        self.admit: Callable[[dict[str, str], str], str | None] | None = None
+        """Access check of a connecting client: ``admit(headers, path)`` gives the reason
+        to refuse it, or None (the server installs its trusted-host and Origin policy)."""
 
     # ------------------------------------------------------------------ lifecycle
     def start(self) -> HandViewer:
@@ -181,6 +186,14 @@ class HandViewer:
         path = connection_path(self._server, client.client_id)
         if path is None:  # gone before its first camera message was handled
             return
+        if self.admit is not None:
+            headers = connection_headers(self._server, client.client_id) or {}
+            why = self.admit(headers, path)
+            if why is not None:  # no hand, no session: the client sees an empty scene
+                log.warning("viser client %s refused: %s", client.client_id, why)
+                with self._lock:
+                    self.refused += 1
+                return
         configure_client(client, self.layout)
         session = session_from_path(path)
         hand = ClientHand(client, self.layout)

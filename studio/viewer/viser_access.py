@@ -1,4 +1,5 @@
-"""The one place that touches viser internals: a client's websocket request path, and
+"""The one place that touches viser internals: a client's websocket request path and
+headers, and
 dismissing a notification the viser client raised itself (:func:`dismiss_notification`).
 
 viser's public API does not say which URL a client connected on. Its websocket server
@@ -47,6 +48,32 @@ def connection_path(server: Any, client_id: int) -> str | None:
             f"(got {type(connection).__name__}); update studio/viewer/viser_access.py"
         )
     return path
+
+
+def connection_headers(server: Any, client_id: int) -> dict[str, str] | None:
+    """The HTTP headers (lower-case names) of a connected viser client's websocket request,
+    for an access check; None when that client is already gone.
+
+    Raises:
+        ViewerError: this viser version keeps its connections elsewhere.
+    """
+    try:
+        connections = server._websock_server._live_connections
+    except AttributeError as exc:
+        raise ViewerError(
+            "cannot read viser client headers: ViserServer._websock_server._live_connections "
+            "is gone in this viser version; update studio/viewer/viser_access.py"
+        ) from exc
+    connection = connections.get(client_id)
+    if connection is None:
+        return None
+    headers = getattr(getattr(connection, "request", None), "headers", None)
+    if headers is None:
+        raise ViewerError(
+            "cannot read viser client headers: a live connection has no request.headers; "
+            "update studio/viewer/viser_access.py"
+        )
+    return {str(k).lower(): str(v) for k, v in headers.raw_items()}
 
 
 def dismiss_notification(client: Any, notification_id: str) -> bool:
