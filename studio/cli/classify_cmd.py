@@ -111,13 +111,36 @@ def run(args: argparse.Namespace) -> int:
             for c, n in list(zip(rk.classes, rk.norms, strict=True))[: args.top]
         )
         how = "seen in training" if rk.seen_in_training and not rk.held_out else "held out"
+        p = rk.probabilities[0] if rk.probabilities else None
+        probability = "-" if p is None else f"{100 * p:.0f} %"
         rows.append(
-            [res.name, res.label or "?", rk.best, f"{100 * rk.confidences[0]:.0f} %", how, top]
+            [
+                res.name,
+                res.label or "?",
+                rk.best,
+                f"{100 * rk.confidences[0]:.0f} %",
+                probability,
+                how,
+                top,
+            ]
         )
     print_table(
-        ["recording", "label", "recognised", "confidence", "answer", f"best models ({norm} [mm])"],
+        [
+            "recording",
+            "label",
+            "recognised",
+            "confidence",
+            "probability",
+            "answer",
+            f"best models ({norm} [mm])",
+        ],
         rows,
     )
+    if any(r.ranking.rejected for r in results):
+        print(
+            "unknown: farther from every grasp than the --reject quantile of the library's "
+            "own held-out demonstrations"
+        )
     seen = [r for r in results if r.ranking.seen_in_training]
     if seen:
         verb = "ranked as they are (--in-sample)" if args.in_sample else "refitted without it"
