@@ -96,15 +96,18 @@ export function initClassify(ctx) {
         + `<span class="bar"><span style="width:${(100 * conf).toFixed(1)}%"></span></span>`
         + `<span class="conf mono">${fmtPercent(r.confidence)}</span>`
         + `<span class="val mono">${fmtNorm(r.norm)}</span>`;
+      const prob = r.probability === null || r.probability === undefined ? ""
+        : `; calibrated probability ${fmtPercent(r.probability)}`;
       li.title = `${r.grasp}: confidence ${fmtPercent(r.confidence)} (the recording's membership `
-        + `in this class: 1/norm² over the sum for every class); ${res.norm} norm between centre matrices ${r.norm}`;
+        + `in this class: 1/norm² over the sum for every class)${prob}; ${res.norm} norm between centre matrices ${r.norm}`;
       return li;
     }));
     const left = res.left_out || [];
     answer.hidden = false;
     answer.className = `answer ${res.held_out ? "held-out" : "in-sample"}`;
     answer.dataset.heldOut = String(Boolean(res.held_out));
-    answer.textContent = res.answer + (left.length ? `; no model left for ${left.join(", ")} `
+    answer.textContent = (res.rejected ? "unknown: farther from every grasp than the library's "
+      + "own demonstrations at the reject quantile · " : "") + res.answer + (left.length ? `; no model left for ${left.join(", ")} `
       + `(this recording was ${left.length === 1 ? "its" : "their"} only demonstration)` : "");
     answer.title = IN_SAMPLE_HELP;
     const rank = res.ranking.findIndex((r) => isTrue(r.grasp));

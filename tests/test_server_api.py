@@ -231,6 +231,7 @@ def test_classify_a_library_recording_is_held_out_by_default(client):
     ).json()
     assert held["held_out"] is True and held["seen_in_training"] == ["cylinder"]
     assert "refitted without" in held["answer"]
+    assert held["rejected"] is False and 0 < held["ranking"][0]["probability"] <= 1
     assert seen["held_out"] is False and "seen in training" in seen["answer"]
     norms = {x["grasp"]: x["norm"] for x in held["ranking"]}
     in_sample = {x["grasp"]: x["norm"] for x in seen["ranking"]}

@@ -220,6 +220,11 @@ class RankedGrasp(BaseModel):
     confidence: float = Field(
         description="membership of the recording in the class: N^-2 / sum N_j^-2 (sums to 1)"
     )
+    probability: float | None = Field(
+        None,
+        description="calibrated probability (softmax over the distances, temperature fitted "
+        "on the library's own held-out demonstrations); null where there is none",
+    )
 
 
 class ClassifyResponse(BaseModel):
@@ -238,6 +243,10 @@ class ClassifyResponse(BaseModel):
         description="grasps with no model once the recording is held out (their only demo)"
     )
     answer: str = Field(description="how the ranking was made, in words")
+    rejected: bool = Field(
+        False,
+        description="the nearest grasp is farther than the reject quantile: best is 'unknown'",
+    )
     ranking: list[RankedGrasp] = Field(description="best first")
 
 
