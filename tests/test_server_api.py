@@ -121,6 +121,17 @@ def test_upload_mcap_and_csv(client):
     assert not [p for p in client.data_dir.iterdir() if p.name.startswith(".")]
 
 
+def test_an_upload_without_a_grasp_label_is_refused(client):
+    before = listing(client.data_dir)
+    files = {"file": ("grip.csv", csv_text()), "map_file": ("glove.json", json.dumps(MAP_JSON))}
+    for data in ({}, {"label": "  "}):
+        msg = error_of(client.post("/api/recordings", files=files, data=data), 400)
+        assert "grip.csv" in msg and "no grasp label" in msg and "'label'" in msg
+    assert listing(client.data_dir) == before
+    ok = client.post("/api/recordings", files=files, data={"label": "pinch"})
+    assert ok.status_code == 201, ok.text
+
+
 def test_upload_ninapro(client):
     stim = np.r_[np.zeros(30), np.ones(60), np.zeros(30), np.ones(60)][:, None]
     rep = np.r_[np.zeros(30), np.ones(60), np.zeros(30), 2 * np.ones(60)][:, None]

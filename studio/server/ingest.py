@@ -36,7 +36,7 @@ from studio.recordings.recording import Recording
 from studio.recordings.staging import FILES_DIR, commit_batch
 from studio.server.errors import UploadError
 from studio.server.state import DatasetStore
-from studio.server.uploads import copy_upload, workspace
+from studio.server.uploads import copy_upload, upload_name, workspace
 
 UPLOAD_FORMATS = ("auto", "mcap", "csv", "ninapro")
 
@@ -129,6 +129,13 @@ def import_upload(store: DatasetStore, req: ImportRequest, limit: int) -> Upload
     """
     with workspace(store.folder) as work:
         recs = read_upload(req, work, limit)
+        unlabelled = [r for r in recs if not r.label.strip()]
+        if unlabelled:  # a nameless class would be fitted and ranked like any other
+            name = upload_name(req.file, "upload")
+            raise UploadError(
+                f"{name}: {len(unlabelled)} of {len(recs)} recording(s) carry no grasp label; "
+                "give one with the form field 'label' (CSV) or 'label_names' (NinaPro)"
+            )
         for rec in recs:  # kinematics problems surface before anything is stored
             normalised_demo(rec, store.kinematics, DEFAULT_STEPS)
         out = work / FILES_DIR
