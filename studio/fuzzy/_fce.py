@@ -24,14 +24,26 @@ fixed points of the classical iteration with exact eigenvectors.
 
 from __future__ import annotations
 
+import importlib
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from ._partition import memberships_in_place
 from ._workspace import scratch
 
-_einsum = np.einsum
+
+def _c_einsum() -> Any:
+    """numpy's C einsum without its Python-level argument handling (called in every step);
+    ``np.einsum`` itself where a numpy keeps it elsewhere. Same function, same results."""
+    try:
+        return importlib.import_module("numpy._core._multiarray_umath").c_einsum
+    except (ImportError, AttributeError):
+        return np.einsum
+
+
+_einsum = _c_einsum()
 
 
 @dataclass(frozen=True)
