@@ -31,23 +31,42 @@ def connection_path(server: Any, client_id: int) -> str | None:
     Raises:
         ViewerError: this viser version keeps its connections elsewhere.
     """
+    request = _live_request(server, client_id, "paths")
+    if request is None:
+        return None
+    path = getattr(request, "path", None)
+    if not isinstance(path, str):
+        raise ViewerError(
+            "cannot read viser client paths: a live connection's request has no path "
+            f"(got {type(request).__name__}); update studio/viewer/viser_access.py"
+        )
+    return path
+
+
+def _live_request(server: Any, client_id: int, what: str) -> Any:
+    """The websocket handshake request of a connected viser client (None: gone).
+
+    Raises:
+        ViewerError: this viser version keeps its connections elsewhere (``what`` names
+            what could not be read).
+    """
     try:
         connections = server._websock_server._live_connections
     except AttributeError as exc:
         raise ViewerError(
-            "cannot read viser client paths: ViserServer._websock_server._live_connections "
+            f"cannot read viser client {what}: ViserServer._websock_server._live_connections "
             "is gone in this viser version; update studio/viewer/viser_access.py"
         ) from exc
     connection = connections.get(client_id)
     if connection is None:
         return None
-    path = getattr(getattr(connection, "request", None), "path", None)
-    if not isinstance(path, str):
+    request = getattr(connection, "request", None)
+    if request is None:
         raise ViewerError(
-            "cannot read viser client paths: a live connection has no request.path "
+            f"cannot read viser client {what}: a live connection has no request "
             f"(got {type(connection).__name__}); update studio/viewer/viser_access.py"
         )
-    return path
+    return request
 
 
 def connection_headers(server: Any, client_id: int) -> dict[str, str] | None:
@@ -57,20 +76,13 @@ def connection_headers(server: Any, client_id: int) -> dict[str, str] | None:
     Raises:
         ViewerError: this viser version keeps its connections elsewhere.
     """
-    try:
-        connections = server._websock_server._live_connections
-    except AttributeError as exc:
-        raise ViewerError(
-            "cannot read viser client headers: ViserServer._websock_server._live_connections "
-            "is gone in this viser version; update studio/viewer/viser_access.py"
-        ) from exc
-    connection = connections.get(client_id)
-    if connection is None:
+    request = _live_request(server, client_id, "headers")
+    if request is None:
         return None
-    headers = getattr(getattr(connection, "request", None), "headers", None)
+    headers = getattr(request, "headers", None)
     if headers is None:
         raise ViewerError(
-            "cannot read viser client headers: a live connection has no request.headers; "
+            "cannot read viser client headers: a live connection's request has no headers; "
             "update studio/viewer/viser_access.py"
         )
     return {str(k).lower(): str(v) for k, v in headers.raw_items()}
