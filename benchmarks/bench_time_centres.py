@@ -35,8 +35,8 @@ Run: ``.venv/bin/python benchmarks/bench_time_centres.py`` (``--clusters C``, de
 from __future__ import annotations
 
 import argparse
+import sys
 import time
-from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
@@ -44,26 +44,13 @@ import numpy as np
 from studio.fuzzy import TimeClusterModel
 from studio.hand.joints import FINGERS
 from studio.primitives import GraspPrimitive
-from studio.primitives.library import KinematicsCache
-from studio.primitives.normalise import normalised_demo, step_times
-from studio.recordings.dataset import load_dataset
+from studio.primitives.normalise import step_times
 from studio.spec import ModelSpec
 
-DEMO = Path(__file__).resolve().parents[1] / "sessions" / "demo"
-N_STEPS = 33
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_primitives import N_STEPS, load_arrays  # noqa: E402 - the same demo arrays
+
 FOLDS = 6
-
-
-def load_arrays() -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Fingertips (D, 5, N, 3) [m] and joint angles (D, N, 20) [rad] of every demo grasp."""
-    kin = KinematicsCache()
-    by_label: dict[str, list] = defaultdict(list)
-    for rec in load_dataset(DEMO).recordings.values():
-        by_label[rec.label].append(normalised_demo(rec, kin, N_STEPS))
-    return {
-        label: (np.stack([p[0] for p in pairs]), np.stack([p[1] for p in pairs]))
-        for label, pairs in sorted(by_label.items())
-    }
 
 
 def spacing_cv(time_centres: np.ndarray) -> np.ndarray:
