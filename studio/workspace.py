@@ -24,6 +24,7 @@ Rules the core keeps, whatever the face:
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,11 +34,14 @@ import numpy as np
 
 from studio.dataset_store import DatasetStore
 from studio.errors import NotFoundError, ParameterError, choices
+from studio.hand.joints import JOINT_NAMES
 from studio.primitives.library import GraspLibrary
+from studio.primitives.normalise import normalised_demo
 from studio.primitives.primitive import GraspPrimitive
 from studio.recognition.classify import Ranking, classify
 from studio.recognition.evaluate import EvaluationReport, evaluate_recordings
 from studio.recognition.merge import parse_groups
+from studio.recordings.channels import JointChannels, joint_channels, recognition_view
 from studio.recordings.recording import Recording
 from studio.saved_sessions import (
     SavedSession,
@@ -84,6 +88,8 @@ class Classification:
         label: its own grasp label ('' when unknown).
         ranking: the models ranked (norms, confidences, held-out information).
         norm: the norm used; features: the features compared.
+        joints: the joints compared (measured and alive where the grasps were fitted; the
+            others held at 0 rad, see :mod:`studio.recordings.channels`).
     """
 
     name: str
@@ -91,6 +97,7 @@ class Classification:
     ranking: Ranking
     norm: str
     features: str
+    joints: tuple[str, ...] = JOINT_NAMES
 
     @property
     def best(self) -> str:
@@ -116,6 +123,7 @@ class Classification:
             "label": self.label,
             "norm": self.norm,
             "features": self.features,
+            "joints_used": list(self.joints),
             **self.ranking.to_dict(),
         }
 
@@ -192,11 +200,53 @@ class Workspace:
         pairs = [self.store.normalised(i, n_steps) for i in ids]
         return np.stack([p[0] for p in pairs]), np.stack([p[1] for p in pairs])
 
+    def joint_channels(self) -> JointChannels:
+        """Which of the dataset's joints are measured, dead and used by recognition
+        (:func:`~studio.recordings.channels.joint_channels` over every recording)."""
+        return joint_channels(self.recordings.values())
+
+    def recognition_arrays(
+        self, targets: Sequence[str | Recording], n_steps: int, joints: Sequence[str]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`normalised` of what recognition sees: joints outside ``joints`` held at
+        0 rad (:func:`~studio.recordings.channels.recognition_view`); a dataset recording
+        that this leaves unchanged comes from the cache."""
+        joints = tuple(joints)
+        pairs = []
+        for target in targets:
+            if not isinstance(target, str):
+                view = recognition_view(target, joints)
+                pairs.append(normalised_demo(view, self.store.kinematics, n_steps))
+                continue
+            rec = self.store.get(target)
+            view = recognition_view(rec, joints)
+            if view is rec:
+                pairs.append(self.store.normalised(target, n_steps))
+                continue
+            with self.store.lock:  # keyed by id first, so a changed recording drops it
+                pairs.append(
+                    self.store.cache.get_or_make(
+                        ("recognition", target, int(n_steps), joints),
+                        functools.partial(
+                            normalised_demo, view, self.store.kinematics, int(n_steps)
+                        ),
+                    )
+                )
+        return np.stack([p[0] for p in pairs]), np.stack([p[1] for p in pairs])
+
     # ------------------------------------------------------------------ fitting
     def _fit_ids(
-        self, label: str, ids: Sequence[str], spec: ModelSpec, lazy_joints: bool = False
+        self,
+        label: str,
+        ids: Sequence[str],
+        spec: ModelSpec,
+        lazy_joints: bool = False,
+        joints: Sequence[str] | None = None,
     ) -> tuple[GraspPrimitive, np.ndarray]:
-        tips, q = self.normalised(ids, spec.n_steps)
+        """A primitive fitted on the recordings ``ids`` as recognition sees them, through
+        ``joints`` (default: the dataset's used joints, :meth:`joint_channels`)."""
+        used = tuple(self.joint_channels().used if joints is None else joints)
+        tips, q = self.recognition_arrays(ids, spec.n_steps, used)
         recs = [self.store.get(i) for i in ids]
         prim = GraspPrimitive(label, spec).fit_arrays(
             tips,
@@ -205,6 +255,7 @@ class Workspace:
             lazy_joints=lazy_joints,
             hashes=[r.content_hash for r in recs],
         )
+        prim.joints_ = used
         return prim, tips
 
     @fit_threads()  # one BLAS thread per fit: the pool's workers share the cores
@@ -246,9 +297,10 @@ class Workspace:
         labels = self.labels
         if not labels:
             raise ParameterError("the dataset holds no recordings; import or upload some first")
+        used = self.joint_channels().used
         prims = []
         for i, label in enumerate(labels):
-            prim, _ = self._fit_ids(label, self.store.ids_with_label(label), spec)
+            prim, _ = self._fit_ids(label, self.store.ids_with_label(label), spec, joints=used)
             prim.centers_  # noqa: B018 - per-demonstration centres now, so classify is quick
             prims.append(prim)
             if progress is not None:
@@ -269,7 +321,9 @@ class Workspace:
                 "classified; classify within the dataset it was fitted on (studio classify "
                 "--data DATASET) or ask for the in-sample answer (--in-sample)"
             )
-        return self._fit_ids(prim.label, [by_hash[h] for h in rest], prim.spec)[0]
+        return self._fit_ids(
+            prim.label, [by_hash[h] for h in rest], prim.spec, joints=prim.joints_
+        )[0]
 
     @fit_threads()  # one BLAS thread per fit: the pool's workers share the cores
     def classify(
@@ -310,10 +364,9 @@ class Workspace:
             else:
                 recs.append(self.store.get(target))
                 shown.append(target)
-        n_steps = self.library.n_steps
-        ids = [t for t in targets if isinstance(t, str)]
-        # recordings of the dataset: their normalised arrays come from the cache
-        normalised = self.normalised(ids, n_steps) if len(ids) == len(targets) else None
+        joints = self.library.joints
+        # as the grasps were fitted: joints they did not use held at 0 rad
+        normalised = self.recognition_arrays(list(targets), self.library.n_steps, joints)
         rankings = classify(
             recs,
             self.library,
@@ -330,7 +383,7 @@ class Workspace:
         norm = norm or self.library.spec.norm
         features = features or self.library.spec.features
         return [
-            Classification(name, rec.label, rk, norm, features)
+            Classification(name, rec.label, rk, norm, features, joints)
             for name, rec, rk in zip(shown, recs, rankings, strict=True)
         ]
 
@@ -345,15 +398,19 @@ class Workspace:
         merge: str = "",
         progress: Progress | None = None,
         tune: bool = False,
+        leave_grasp_out: bool = False,
     ) -> EvaluationReport:
         """Held-out recognition of the whole dataset with ``spec`` (never the library's
         models: every split fits its own), beside the baselines on the same splits;
-        ``tune``: the recognition setting chosen by nested cross-validation instead."""
+        ``tune``: the recognition setting chosen by nested cross-validation instead;
+        ``leave_grasp_out``: also each grasp left out of the library in turn
+        (:mod:`studio.recognition.open_set`)."""
         ids = list(self.recordings)
         recs = [self.recordings[i] for i in ids]
         return evaluate_recordings(
-            recs, spec, scheme, folds, seed, baselines, merge, progress, names=ids, tune=tune
-        )
+            recs, spec, scheme, folds, seed, baselines, merge, progress, names=ids, tune=tune,
+            leave_grasp_out=leave_grasp_out,
+        )  # fmt: skip
 
     # ------------------------------------------------------------------ studio sessions
     def save_session(

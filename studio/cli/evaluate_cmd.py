@@ -39,7 +39,21 @@ def add_parser(sub) -> None:
         help="choose classifier, combine and features inside every training set by nested "
         "cross-validation (inner folds pick, the outer folds report) instead of the options",
     )
-    p.add_argument("--plot", type=Path, help="write the confusion matrices to this PNG")
+    p.add_argument(
+        "--leave-grasp-out",
+        action="store_true",
+        help="also leave each grasp out of the library in turn: its recordings should be "
+        "answered 'unknown' by the rejection threshold (--reject Q, default 0.99); reports, "
+        "per grasp, how many of its recordings were answered unknown, how many of the known "
+        "grasps' held-out recordings were falsely rejected, and the open-set rate ('unknown' "
+        "right for the missing grasp only) with and without rejection",
+    )
+    p.add_argument(
+        "--plot",
+        type=Path,
+        help="write the confusion matrices and the TS recogniser's reliability diagram "
+        "(calibrated probability of the answer against how often it was right) to this PNG",
+    )
     p.add_argument(
         "--json",
         dest="json_out",
@@ -65,7 +79,8 @@ class StageLines:
         now = time.perf_counter()
         if stage not in self.started:
             self.started[stage] = now
-            print(f"evaluate: {stage} started ({total} folds)", file=sys.stderr, flush=True)
+            unit = "grasps" if stage == "leave-grasp-out" else "folds"
+            print(f"evaluate: {stage} started ({total} {unit})", file=sys.stderr, flush=True)
         if done == total:
             took = now - self.started[stage]
             print(f"evaluate: {stage} done in {took:.1f} s", file=sys.stderr, flush=True)
@@ -101,6 +116,7 @@ def run(args: argparse.Namespace) -> int:
             args.merge,
             progress=progress,
             tune=args.tune,
+            leave_grasp_out=args.leave_grasp_out,
         )
     results = list(evaluation.results)
     report = {"dataset": str(args.dataset), **evaluation.to_dict()}
@@ -108,7 +124,11 @@ def run(args: argparse.Namespace) -> int:
         atomic_write_text(args.json_out, json.dumps(report, indent=2))
     if args.plot:
         plot_confusions(
-            results, args.plot, f"{args.dataset} ({args.scheme}, {len(recs)} recordings)"
+            results,
+            args.plot,
+            f"{args.dataset} ({args.scheme}, {len(recs)} recordings)",
+            reliability=evaluation.reliability,
+            calibration_error=evaluation.calibration.get("ece_calibrated"),
         )
     if args.json_out is not None and str(args.json_out) == "-":
         print_json(report)
@@ -154,10 +174,74 @@ def run(args: argparse.Namespace) -> int:
             f"{100 * cal['rejected']:.1f} % and recognises {100 * cal['accepted_rate']:.1f} % "
             "of the rest"
         )
+    joints = evaluation.joints
+    if joints:
+        print(f"joints used by recognition: {_joints_line(joints)}")
+    if evaluation.leave_grasp_out is not None:
+        _print_leave_grasp_out(evaluation.leave_grasp_out)
     if evaluation.tuned:
         counts = Counter(evaluation.tuned)
         chosen = ", ".join(f"{c} x{n}" for c, n in counts.most_common())
         print(f"tuned (nested cross-validation), setting chosen per outer split: {chosen}")
     if args.plot:
-        print(f"confusion matrices: {args.plot}")
+        print(f"confusion matrices and reliability diagram: {args.plot}")
     return 0
+
+
+def _joints_line(joints: dict) -> str:
+    """How many joints recognition used, and the ones left out with the reason."""
+    from studio.hand.joints import N_JOINTS
+
+    text = f"{len(joints['used'])} of {N_JOINTS}"
+    left = []
+    if joints["unmeasured"]:
+        left.append("unmeasured " + ", ".join(joints["unmeasured"]))
+    if joints["dead"]:
+        left.append(
+            f"dead (range below {joints['dead_range_rad']:.4f} rad) " + ", ".join(joints["dead"])
+        )
+    return text + (" (left out: " + "; ".join(left) + ")" if left else ", none left out")
+
+
+def _print_leave_grasp_out(found) -> None:
+    """The leave-one-grasp-out table (see studio.recognition.open_set)."""
+    pct = lambda x: f"{100 * x:.1f} %"  # noqa: E731
+    rows = [
+        [
+            g.grasp,
+            g.recordings,
+            pct(g.answered_unknown),
+            pct(g.false_rejection),
+            pct(g.open_rate),
+            pct(g.open_rate_rejecting),
+            ", ".join(f"{c} {n}" for c, n in list(g.answered_as.items())[:2]),
+        ]
+        for g in found.grasps
+    ]
+    rows.append(
+        [
+            "mean",
+            "",
+            pct(found.mean("answered_unknown")),
+            pct(found.mean("false_rejection")),
+            pct(found.mean("open_rate")),
+            pct(found.mean("open_rate_rejecting")),
+            "",
+        ]
+    )
+    print(
+        f"leave one grasp out (ts; unknown beyond the {found.reject:.2f} quantile of the "
+        "known grasps' held-out own-grasp distances):"
+    )
+    print_table(
+        [
+            "missing grasp",
+            "recordings",
+            "answered unknown",
+            "known falsely rejected",
+            "open-set rate",
+            "rejecting",
+            "else taken for",
+        ],
+        rows,
+    )

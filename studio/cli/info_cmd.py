@@ -8,6 +8,7 @@ from pathlib import Path
 from studio.cli.limits import add_limit_options
 from studio.cli.output import print_json, print_table
 from studio.errors import FormatError
+from studio.recordings.channels import dead_sensors, joint_channels
 from studio.recordings.dataset import load_dataset, summarize
 from studio.recordings.mcap_io import read_recording
 
@@ -17,7 +18,11 @@ def add_parser(sub) -> None:
         "info",
         help="summarise a dataset folder or a recording",
         description="Print recordings per grasp label and per subject, durations, sample "
-        "rates and channels of a dataset folder (sessions/NAME) or of one .mcap file.",
+        "rates and channels of a dataset folder (sessions/NAME) or of one .mcap file, and "
+        "which joints carry data: joints the import filled with 0 rad because no sensor "
+        "measured them (unmeasured), joints whose angle never changes over the recordings "
+        "(dead sensor: range below DEAD_RANGE_RAD = 0.5 deg) and raw sensors whose "
+        "contribution never changes. Recognition uses only the measured, live joints.",
     )
     p.add_argument("path", type=Path, help="dataset folder or .mcap file")
     p.add_argument("--json", action="store_true", help="print one JSON document instead of tables")
@@ -39,6 +44,11 @@ def run(args: argparse.Namespace) -> int:
     summary = summarize(recs)
     summary["path"] = str(args.path)
     summary["unreadable"] = errors
+    channels = joint_channels(recs.values())
+    summary["joint_data"] = {
+        **channels.to_dict(),
+        "dead_sensors": dead_sensors(list(recs.values())),
+    }
     if args.json:
         print_json(summary)
         return _exit_code(recs, errors)
@@ -68,6 +78,12 @@ def run(args: argparse.Namespace) -> int:
         f"raw channels ({len(summary['raw_channels'])}): "
         + (", ".join(summary["raw_channels"]) or "none")
     )
+    print(f"recognition uses {channels.describe()}")
+    if summary["joint_data"]["dead_sensors"]:
+        print(
+            "dead sensors (range below "
+            f"{channels.tolerance:.4f} rad): " + ", ".join(summary["joint_data"]["dead_sensors"])
+        )
     for msg in errors.values():
         print(f"unreadable: {msg}")
     return _exit_code(recs, errors)

@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from studio.errors import SensorMapError, choices
-from studio.gloves.coupling import DEFAULT_DIP_COUPLING, apply_dip_coupling
+from studio.gloves.coupling import DEFAULT_DIP_COUPLING, apply_dip_coupling, coupled_dip_joints
 from studio.hand.joints import JOINT_INDEX, JOINT_NAMES, N_JOINTS
 
 UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
@@ -311,6 +311,14 @@ class SensorMap:
         """Joints at least one channel feeds, in model order."""
         fed = {c.joint for c in self.channels if c.joint is not None}
         return tuple(j for j in JOINT_NAMES if j in fed)
+
+    def recorded_joints(self) -> tuple[str, ...]:
+        """Joints whose angles come from the glove, in model order: those a channel feeds
+        and the DIP joints the coupling derives from a measured PIP (see
+        :func:`~studio.gloves.coupling.coupled_dip_joints`). The others are held at 0 rad."""
+        derived = {dip for dip, _ in coupled_dip_joints(self.measured_joints())}
+        fed = set(self.measured_joints())
+        return tuple(j for j in JOINT_NAMES if j in fed or j in derived)
 
     def unmeasured_joints(self) -> tuple[str, ...]:
         fed = set(self.measured_joints())

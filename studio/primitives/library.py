@@ -12,6 +12,7 @@ File format (``"format": "grasp-studio.library"``, ``"version": 2``)::
       "fingers": ["index", "middle", "ring", "pinkie", "thumb"],
       "grasps": {LABEL: {"label", "n_demos", "duration", "trained_on": [content hashes],
                          "fingertip_model": {TS model}, "joint_model": {TS model},
+                         "joints": [the joints recognition used; absent: all],
                          "centers": V (5 x c x 3) [m], "demo_centers": (D x 5 x c x 3) [m],
                          "demo_joint_centers": (D x 5 x c x 4) [rad],
                          "demo_time_centers": (D x 5 x c) [steps],
@@ -41,7 +42,7 @@ import numpy as np
 
 from studio.atomic import atomic_write_text
 from studio.errors import FormatError, ParameterError, StudioError, choices
-from studio.hand.joints import FINGERS
+from studio.hand.joints import FINGERS, JOINT_NAMES
 from studio.primitives.primitive import GraspPrimitive
 from studio.recordings.recording import Recording
 from studio.spec import ModelSpec
@@ -108,6 +109,25 @@ class GraspLibrary:
     def n_steps(self) -> int:
         return self.spec.n_steps
 
+    @property
+    def joints(self) -> tuple[str, ...]:
+        """The joints recognition compares with this library's grasps (model order): the
+        ones its grasps were fitted on (``GraspPrimitive.joints_``; every joint for an empty
+        library).
+
+        Raises:
+            ParameterError: the grasps were fitted on different joints (the dataset changed
+                between fits): refit them all.
+        """
+        found = {p.joints_ for p in self._primitives.values()}
+        if len(found) > 1:
+            by = ", ".join(f"{lbl}: {len(p.joints_)}" for lbl, p in self._primitives.items())
+            raise ParameterError(
+                "the library's grasps were fitted on different joints (" + by + " joints; the "
+                "dataset's measured or dead joints changed between fits): fit all grasps again"
+            )
+        return found.pop() if found else JOINT_NAMES
+
     def __len__(self) -> int:
         return len(self._primitives)
 
@@ -153,9 +173,14 @@ class GraspLibrary:
         kinematics: KinematicsCache | None = None,
         progress: Callable[[str], None] | None = None,
     ) -> GraspLibrary:
-        """Fit one primitive per label found in ``recordings`` (labels sorted)."""
+        """Fit one primitive per label found in ``recordings`` (labels sorted), on the
+        measured, live joints of all of them (:mod:`studio.recordings.channels`)."""
+        from studio.recordings.channels import joint_channels, recognition_view
+
         spec = spec if spec is not None else ModelSpec()
         kinematics = kinematics or KinematicsCache()
+        recordings = list(recordings)
+        used = joint_channels(recordings).used
         by_label: dict[str, list[Recording]] = defaultdict(list)
         for rec in recordings:
             by_label[rec.label].append(rec)
@@ -163,7 +188,12 @@ class GraspLibrary:
             raise ParameterError("no recordings to fit")
         prims = {}
         for label in sorted(by_label):
-            prims[label] = GraspPrimitive(label, spec).fit(by_label[label], kinematics)
+            demos = by_label[label]
+            views = [recognition_view(r, used) for r in demos]
+            prims[label] = GraspPrimitive(label, spec).fit(
+                views, kinematics, hashes=[r.content_hash for r in demos]
+            )
+            prims[label].joints_ = used
             if progress is not None:
                 progress(label)
         return cls(spec, prims)

@@ -9,7 +9,7 @@ import numpy as np
 
 from studio.errors import NotFittedError, ParameterError
 from studio.fuzzy import TimeClusterModel, fit_jointly
-from studio.hand.joints import FINGER_JOINTS, FINGERS, JOINT_INDEX
+from studio.hand.joints import FINGER_JOINTS, FINGERS, JOINT_INDEX, JOINT_NAMES
 from studio.primitives.normalise import normalised_demo, step_times
 from studio.recordings.recording import Recording
 from studio.spec import PARAM_BY_NAME, ModelSpec
@@ -73,7 +73,13 @@ class GraspPrimitive:
         n_demos_: number of demonstrations D.
         duration_: mean duration of the demonstrations [s] (normalised time 1..N spans it;
             1.0 when fitted from arrays without durations).
+        joints_: the joints recognition used when the primitive was fitted, model order
+            (the others were held at 0 rad: unmeasured or dead sensors, see
+            :mod:`studio.recordings.channels`); every joint by default and for files that
+            do not say.
     """
+
+    joints_: tuple[str, ...] = JOINT_NAMES
 
     # learned state, set by fit_arrays or from_dict (None: not fitted, or left for later)
     fingertip_model_: TimeClusterModel
@@ -177,8 +183,15 @@ class GraspPrimitive:
         self.duration_ = 1.0 if durations is None else float(np.mean(durations))
         return self
 
-    def fit(self, demos: Sequence[Recording], kinematics_for_scale) -> GraspPrimitive:
-        """Fit from recordings (normalised to ``n_steps`` and put through the hand model)."""
+    def fit(
+        self,
+        demos: Sequence[Recording],
+        kinematics_for_scale,
+        hashes: Sequence[str] | None = None,
+    ) -> GraspPrimitive:
+        """Fit from recordings (normalised to ``n_steps`` and put through the hand model);
+        ``hashes``: their content hashes for ``trained_on_`` when ``demos`` are views of
+        other recordings (:func:`~studio.recordings.channels.recognition_view`)."""
         if not demos:
             raise ParameterError(f"grasp {self.label!r}: no demonstrations to fit")
         pairs = [normalised_demo(r, kinematics_for_scale, self.n_steps) for r in demos]
@@ -186,7 +199,7 @@ class GraspPrimitive:
             np.stack([p[0] for p in pairs]),
             np.stack([p[1] for p in pairs]),
             [r.duration for r in demos],
-            hashes=[r.content_hash for r in demos],
+            hashes=[r.content_hash for r in demos] if hashes is None else list(hashes),
         )
 
     # ------------------------------------------------------------------ lazily fitted parts
@@ -415,6 +428,7 @@ class GraspPrimitive:
             "n_demos": self.n_demos_,
             "trained_on": list(self.trained_on_),
             "duration": self.duration_,
+            **({} if self.joints_ == JOINT_NAMES else {"joints": list(self.joints_)}),
             "fingertip_model": self.fingertip_model_.to_dict(),
             "joint_model": self.joint_model_.to_dict(),
             "centers": self.centers_.tolist(),
@@ -450,6 +464,15 @@ class GraspPrimitive:
         prim.trained_on_ = tuple(str(h) for h in doc.get("trained_on", ()))
         prim.n_demos_ = int(doc["n_demos"])
         prim.duration_ = float(doc["duration"])
+        if "joints" in doc:
+            joints = [str(j) for j in doc["joints"]]
+            unknown = sorted(set(joints) - set(JOINT_NAMES))
+            if unknown:
+                raise ParameterError(
+                    f"grasp {prim.label!r}: unknown joint(s) {unknown} in 'joints'; valid "
+                    f"joints: {', '.join(JOINT_NAMES)}"
+                )
+            prim.joints_ = tuple(j for j in JOINT_NAMES if j in set(joints))
         prim._per_demo_problem = None
         return prim
 

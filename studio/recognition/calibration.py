@@ -74,6 +74,34 @@ def expected_calibration_error(probs: np.ndarray, true: np.ndarray, bins: int = 
     return float(np.abs(conf_sum - right_sum).sum() / len(true))
 
 
+def reliability_bins(
+    probs: np.ndarray, true: np.ndarray, bins: int = 10
+) -> list[dict[str, float | None]]:
+    """The reliability diagram behind :func:`expected_calibration_error`: per equal-width
+    bin of the answer's probability, its edges, how many recordings fell in it, their mean
+    probability and how often their answer was right (the observed frequency; both None
+    when the bin is empty). A calibrated recogniser has frequency = probability in every bin."""
+    confidence = probs.max(axis=1)
+    right = (probs.argmax(axis=1) == true).astype(float)
+    which = np.minimum((confidence * bins).astype(int), bins - 1)
+    count = np.bincount(which, minlength=bins)
+    conf_sum = np.bincount(which, weights=confidence, minlength=bins)
+    right_sum = np.bincount(which, weights=right, minlength=bins)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean_conf = conf_sum / count
+        frequency = right_sum / count
+    return [
+        {
+            "low": b / bins,
+            "high": (b + 1) / bins,
+            "count": int(count[b]),
+            "probability": float(mean_conf[b]) if count[b] else None,
+            "frequency": float(frequency[b]) if count[b] else None,
+        }
+        for b in range(bins)
+    ]
+
+
 def distance_rejection(
     dist: np.ndarray, true: np.ndarray, folds: Sequence[np.ndarray], quantile: float
 ) -> np.ndarray:

@@ -39,6 +39,7 @@ from studio.recognition.classifiers import (
     trajectories,
 )
 from studio.recognition.merge import ClassMerger
+from studio.recordings.channels import recognition_view
 from studio.recordings.recording import Recording
 from studio.spec import PARAM_BY_NAME
 
@@ -463,8 +464,9 @@ def _rankings(
     if not library.labels:
         raise ParameterError("the library holds no grasp models; fit or import some first")
     merger = ClassMerger(merge_groups, library.labels) if merge_groups else None
-    if normalised is None:
-        tips, q = normalised_fingertips(recordings, library.n_steps, with_joints=True)
+    if normalised is None:  # as the grasps were fitted: joints they did not use at 0 rad
+        views = [recognition_view(r, library.joints) for r in recordings]
+        tips, q = normalised_fingertips(views, library.n_steps, with_joints=True)
     else:
         tips, q = normalised
     calibrated = library_calibration(library, classifier, features, norm, neighbours)

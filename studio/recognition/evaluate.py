@@ -11,9 +11,11 @@ import numpy as np
 
 from studio.errors import ParameterError, choices
 from studio.recognition.merge import ClassMerger, parse_groups
+from studio.recognition.open_set import LeaveGraspOut
 from studio.recognition.report import MethodResult, merged_result
 from studio.recognition.significance import bootstrap_interval, mcnemar_p
 from studio.recognition.splits import check_disjoint, make_splits
+from studio.recordings.channels import joint_channels, recognition_view
 from studio.recordings.recording import Recording
 from studio.spec import ModelSpec
 
@@ -43,6 +45,13 @@ class EvaluationReport:
         tuned: with ``tune``, the recognition setting each outer split chose
             (:mod:`studio.recognition.tuning`); empty otherwise.
         calibration: without ``tune``, :func:`calibration_summary` of the TS distances.
+        reliability: without ``tune``, the reliability diagram of the TS recogniser's
+            calibrated probabilities (:func:`~studio.recognition.calibration.
+            reliability_bins`).
+        joints: which joints recognition used and which it left out, and why
+            (:meth:`~studio.recordings.channels.JointChannels.to_dict`).
+        leave_grasp_out: with ``leave_grasp_out``, each grasp missing from the library in
+            turn (:mod:`studio.recognition.open_set`); None otherwise.
     """
 
     recordings: int
@@ -54,6 +63,9 @@ class EvaluationReport:
     paired: dict[str, float] = field(default_factory=dict)
     tuned: tuple[str, ...] = ()
     calibration: dict[str, float] = field(default_factory=dict)
+    reliability: tuple[dict[str, float | None], ...] = ()
+    joints: dict[str, Any] = field(default_factory=dict)
+    leave_grasp_out: LeaveGraspOut | None = None
 
     def to_dict(self) -> dict[str, Any]:
         results = [r.to_dict() for r in self.results]
@@ -69,6 +81,11 @@ class EvaluationReport:
             "paired_mcnemar_p": dict(self.paired),
             "tuned": list(self.tuned),
             "calibration": dict(self.calibration),
+            "reliability": [dict(b) for b in self.reliability],
+            "joints": dict(self.joints),
+            "leave_grasp_out": None
+            if self.leave_grasp_out is None
+            else self.leave_grasp_out.to_dict(),
         }
 
 
@@ -95,8 +112,16 @@ def evaluate_recordings(
     names: Sequence[str] | None = None,
     jobs: int | None = None,
     tune: bool = False,
+    leave_grasp_out: bool = False,
 ) -> EvaluationReport:
     """Every recording recognised by models fitted without it, TS and baselines alike.
+
+    Recognition (TS and baselines) sees only the measured, live joints of the dataset
+    (:mod:`studio.recordings.channels`): the others are held at 0 rad, and the report
+    says which were used. ``leave_grasp_out``: also leave each grasp out of the library in
+    turn and ask whether its recordings are answered "unknown" at the spec's ``reject``
+    quantile (else ``REJECT_QUANTILE``; :mod:`studio.recognition.open_set`), a stage
+    ``"leave-grasp-out"`` of ``progress``.
 
     ``names`` (e.g. dataset ids) name the recordings in the error when the same content
     would be on both sides of a split. ``jobs``: worker processes for the baselines' folds
@@ -114,6 +139,19 @@ def evaluate_recordings(
     labels = [r.label for r in recs]
     splits = make_splits(labels, [r.subject for r in recs], scheme, folds, seed)
     check_disjoint(recs, splits, names)  # before any work, with the names a user knows
+    channels = joint_channels(recs)
+    recs = [recognition_view(r, channels.used) for r in recs]  # unused joints at 0 rad
+    reject = spec.reject or REJECT_QUANTILE
+    if leave_grasp_out and len(set(labels)) < 3:
+        raise ParameterError(
+            f"leave-one-grasp-out needs recordings of at least 3 grasps (2 stay known), got "
+            f"{len(set(labels))}: {choices(sorted(set(labels)))}"
+        )
+    if leave_grasp_out and not 0.0 < reject < 1.0:
+        raise ParameterError(
+            f"leave-one-grasp-out needs a rejection quantile --reject Q with 0 < Q < 1, got "
+            f"{reject}"
+        )
     merger = ClassMerger(parse_groups(merge), sorted(set(labels)))
     start = time.perf_counter()
     if progress is not None:
@@ -121,6 +159,7 @@ def evaluate_recordings(
     ts_progress = None if progress is None else (lambda i, n: progress("ts", i, n))
     tuned: tuple[str, ...] = ()
     calibration: dict[str, float] = {}
+    reliability: list[dict[str, float | None]] = []
     if tune:
         from studio.recognition.tuning import nested_predictions
 
@@ -142,10 +181,21 @@ def evaluate_recordings(
             neighbours=spec.neighbours,
         )
         predicted = [classes[i] for i in np.argmin(dist, axis=1)]
-        calibration = calibration_summary(
-            dist, [classes.index(x) for x in labels], test_sets, spec.reject or REJECT_QUANTILE
-        )
+        true = [classes.index(x) for x in labels]
+        calibration = calibration_summary(dist, true, test_sets, reject)
+        reliability = calibration_reliability(dist, true, test_sets)
     results = [merged_result("ts", labels, predicted, merger, time.perf_counter() - start)]
+    open_set = None
+    if leave_grasp_out:
+        from studio.recognition.open_set import leave_grasp_out as leave_out
+
+        n_grasps = len(set(labels))
+        if progress is not None:
+            progress("leave-grasp-out", 0, n_grasps)
+        logo_progress = (
+            None if progress is None else (lambda i, n: progress("leave-grasp-out", i, n))
+        )
+        open_set = leave_out(recs, spec, reject, scheme, folds, seed, progress=logo_progress)
     factories = {"hmm": HMMClassifier, "dtw": DTWNearestNeighbour}
     for name in baseline_names:
         if progress is not None:
@@ -164,8 +214,31 @@ def evaluate_recordings(
         r.name: mcnemar_p(ts_right, np.array(r.true) == np.array(r.predicted)) for r in results[1:]
     }
     return EvaluationReport(
-        len(recs), scheme, spec, merge, tuple(results), intervals, paired, tuned, calibration
+        len(recs),
+        scheme,
+        spec,
+        merge,
+        tuple(results),
+        intervals,
+        paired,
+        tuned,
+        calibration,
+        tuple(reliability),
+        channels.to_dict(),
+        open_set,
     )
+
+
+def calibration_reliability(
+    dist: np.ndarray, true: Sequence[int], folds: Sequence[np.ndarray]
+) -> list[dict[str, float | None]]:
+    """The reliability diagram of the cross-fitted probabilities of the TS distances
+    (each fold's temperature fitted on the other folds, as :func:`calibration_summary`)."""
+    from studio.recognition.calibration import cross_fitted, reliability_bins
+
+    t = np.asarray(true)
+    probs, _ = cross_fitted(dist, t, folds)
+    return reliability_bins(probs, t)
 
 
 REJECT_QUANTILE = 0.99

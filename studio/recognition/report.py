@@ -86,8 +86,42 @@ def table_bands(rates: dict[str, float]) -> dict[str, list[str]]:
     return out
 
 
-def plot_confusions(results: Sequence[MethodResult], path, title: str = "") -> None:
-    """Confusion matrices of every recogniser side by side (row-normalised), to a PNG."""
+def plot_reliability(ax, bins: Sequence[dict], calibration_error: float | None = None) -> None:
+    """A reliability diagram on ``ax``: per bin of the answer's calibrated probability,
+    the observed frequency of a right answer (bars, with the count of recordings) against
+    the diagonal of perfect calibration (bins from
+    :func:`~studio.recognition.calibration.reliability_bins`)."""
+    width = bins[0]["high"] - bins[0]["low"]
+    ax.plot([0, 1], [0, 1], color="grey", linestyle="--", linewidth=1, label="calibrated")
+    for b in bins:
+        if not b["count"]:
+            continue
+        ax.bar(b["low"], b["frequency"], width=width, align="edge", color="#4c72b0",
+               edgecolor="white", alpha=0.85)  # fmt: skip
+        ax.plot(b["probability"], b["frequency"], "o", color="#c44e52", markersize=4)
+        ax.text(b["low"] + width / 2, min(b["frequency"] + 0.02, 0.97), str(b["count"]),
+                ha="center", fontsize=6)  # fmt: skip
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1)
+    ax.set_aspect("equal")
+    ax.set_xlabel("calibrated probability of the answer")
+    ax.set_ylabel("observed frequency right")
+    err = (
+        "" if calibration_error is None else f": calibration error {100 * calibration_error:.1f} %"
+    )
+    ax.set_title("ts reliability" + err)
+
+
+def plot_confusions(
+    results: Sequence[MethodResult],
+    path,
+    title: str = "",
+    reliability: Sequence[dict] = (),
+    calibration_error: float | None = None,
+) -> None:
+    """Confusion matrices of every recogniser side by side (row-normalised), and with
+    ``reliability`` bins the TS recogniser's reliability diagram (:func:`plot_reliability`)
+    with its calibration error, to a PNG."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -95,8 +129,11 @@ def plot_confusions(results: Sequence[MethodResult], path, title: str = "") -> N
 
     n = len(results)
     k = len(results[0].classes)
-    fig, axes = plt.subplots(1, n, figsize=(5.2 * n + 1, 5.2 + 0.12 * k), squeeze=False)
-    for ax, res in zip(axes[0], results, strict=True):
+    panels = n + (1 if reliability else 0)
+    fig, axes = plt.subplots(1, panels, figsize=(5.2 * panels + 1, 5.2 + 0.12 * k), squeeze=False)
+    if reliability:
+        plot_reliability(axes[0][n], reliability, calibration_error)
+    for ax, res in zip(axes[0][:n], results, strict=True):
         conf = res.confusion().astype(float)
         conf /= np.maximum(conf.sum(axis=1, keepdims=True), 1)
         ax.imshow(conf, cmap="Blues", vmin=0, vmax=1)

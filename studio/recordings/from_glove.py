@@ -22,14 +22,16 @@ def recording_from_raw(t, raw, sensor_map: SensorMap, **metadata: Any) -> Record
         **metadata: Recording fields (label, subject, demo_index, glove, source, ...).
 
     Returns:
-        A Recording whose ``q`` is ``sensor_map.apply(raw)``, with the raw channels kept and
-        the map stored in ``calibration``.
+        A Recording whose ``q`` is ``sensor_map.apply(raw)``, with the raw channels kept,
+        the map stored in ``calibration`` and ``measured_joints`` the joints the glove gave
+        (``SensorMap.recorded_joints``: fed by a channel or coupled to a fed one).
     """
     q = sensor_map.apply(raw)
     calibration = dict(metadata.pop("calibration", {}) or {})
     calibration.setdefault("sensor_map", sensor_map.to_dict())
     calibration.setdefault("unmeasured", list(sensor_map.unmeasured_joints()))
     metadata.setdefault("glove", sensor_map.name)
+    metadata.setdefault("measured_joints", sensor_map.recorded_joints())
     return Recording(
         t=t, q=q, raw=raw, sensor_names=sensor_map.sensor_names, calibration=calibration, **metadata
     )

@@ -9,7 +9,9 @@ Layout of a file written by :func:`write_recording`:
   only: they are recomputed from the joint angles, never read back);
 - ``/glove/raw`` (``studio.GloveSamples``, JSON): raw glove channels, if the recording has them;
 - metadata ``studio.recording`` (label, subject, demo_index, glove, source, hand_scale,
-  joint_names, sensor_names as JSON strings), ``studio.calibration`` and ``studio.extra``.
+  joint_names, sensor_names, measured_joints as JSON strings), ``studio.calibration`` and
+  ``studio.extra``. A file without ``measured_joints`` (written before it was stored) loads
+  with every joint measured.
 
 Message log times are nanoseconds since the first sample. Reading back gives identical
 arrays and metadata (JSON floats round-trip exactly).
@@ -126,6 +128,8 @@ def _write(stream, rec: Recording, frames_fn: FramesFn | None, frames_rate_hz: f
     meta = {k: json.dumps(v) for k, v in rec.metadata().items()}
     meta["joint_names"] = json.dumps(list(rec.joint_names))
     meta["sensor_names"] = json.dumps(None if rec.sensor_names is None else list(rec.sensor_names))
+    measured = rec.measured_joints
+    meta["measured_joints"] = json.dumps(None if measured is None else list(measured))
     meta["format_version"] = FORMAT_VERSION
     writer.add_metadata("studio.recording", meta)
     writer.add_metadata("studio.calibration", {"json": json.dumps(rec.calibration, sort_keys=True)})
@@ -348,6 +352,14 @@ def _recording(
     info = {k: json.loads(v) for k, v in meta["studio.recording"].items() if k != "format_version"}
     joint_names = tuple(info.pop("joint_names"))
     sensor_names = info.pop("sensor_names")
+    measured = info.pop("measured_joints", None)  # absent in older files: all measured
+    if measured is not None and not (
+        isinstance(measured, list) and all(isinstance(n, str) for n in measured)
+    ):
+        raise FormatError(
+            f"{path}: the 'studio.recording' metadata's measured_joints must be a list of "
+            "joint names or null"
+        )
     if not t:
         raise FormatError(f"{path}: no joint states on {TOPIC_JOINTS}")
     if sampled != joint_names:
@@ -373,6 +385,7 @@ def _recording(
             sensor_names=None if sensor_names is None else tuple(sensor_names),
             calibration=calibration,
             extra=extra,
+            measured_joints=None if measured is None else tuple(measured),
             **info,
         )
     except RecordingError as exc:

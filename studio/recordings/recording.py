@@ -58,6 +58,10 @@ class Recording:
         hand_scale: hand size relative to the model's adult male hand (1.0 = model size).
         calibration: JSON-able description of the calibration that produced ``q``.
         extra: further JSON-able metadata.
+        measured_joints: the joints of ``joint_names`` a glove sensor measured (directly, or
+            derived by a coupling rule from a measured sensor), in ``joint_names`` order;
+            None means all of them (hand-built recordings, files written before it was
+            stored). Joints outside it were filled with a default (0 rad) by the import.
     """
 
     t: np.ndarray
@@ -73,6 +77,7 @@ class Recording:
     hand_scale: float = 1.0
     calibration: dict[str, Any] = field(default_factory=dict)
     extra: dict[str, Any] = field(default_factory=dict)
+    measured_joints: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
         where = f"{self.source}: " if self.source else ""
@@ -104,6 +109,15 @@ class Recording:
         set_("t", t)
         set_("q", q)
         set_("joint_names", names)
+        if self.measured_joints is not None:
+            measured = {str(n) for n in self.measured_joints}
+            stray = sorted(measured - set(names))
+            if stray:
+                raise RecordingError(
+                    f"{where}measured joint(s) {stray} are not among the recording's joints; "
+                    f"valid: {', '.join(names)}"
+                )
+            set_("measured_joints", tuple(n for n in names if n in measured))
         if self.raw is not None:
             raw = _as_float_array("raw", self.raw, 2, where)
             if raw.shape[0] != t.size:
@@ -152,6 +166,11 @@ class Recording:
     def sample_rate(self) -> float:
         """Median sample rate [Hz]."""
         return float(1.0 / np.median(np.diff(self.t)))
+
+    @property
+    def measured(self) -> tuple[str, ...]:
+        """The joints a sensor measured (``measured_joints``; all of them when None)."""
+        return self.joint_names if self.measured_joints is None else self.measured_joints
 
     def joint_angles(self, names: tuple[str, ...] | list[str] = JOINT_NAMES) -> np.ndarray:
         """Joint angles [rad], shape (n, len(names)), in the order asked for.
@@ -204,6 +223,7 @@ class Recording:
             and arr_eq(self.q, other.q)
             and arr_eq(self.raw, other.raw)
             and self.joint_names == other.joint_names
+            and self.measured == other.measured
             and self.sensor_names == other.sensor_names
             and self.metadata() == other.metadata()
             and self.calibration == other.calibration

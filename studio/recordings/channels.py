@@ -1,0 +1,167 @@
+"""Which joint channels of a dataset carry data: measured by the glove, and alive.
+
+Recognition should compare what the glove measured, not what the import filled in, and not
+a sensor that never moved. Over a set of recordings a joint is
+
+- *unmeasured* when some recording's import filled it with the default (0 rad) instead of
+  a sensor reading (``Recording.measured``; a DIP joint the sensor map couples to a
+  measured PIP counts as measured);
+- *dead* when it is measured but its angle spans less than :data:`DEAD_RANGE_RAD` over
+  every sample of every recording (a broken or unplugged sensor reads a constant);
+- *used* otherwise.
+
+:func:`joint_channels` says which is which; :func:`recognition_view` gives the recording
+recognition sees: every joint that is not used held at 0 rad, as an unmeasured joint is,
+so neither the joint-angle features nor the fingertips (computed from the joint angles) see
+a dead sensor's reading. Adding a dead channel to every recording of a dataset therefore
+leaves every recognition result as it was.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from studio.hand.joints import JOINT_INDEX, JOINT_NAMES
+from studio.recordings.recording import Recording
+
+DEAD_RANGE_RAD = math.radians(0.5)
+"""A measured joint whose angle spans less than this over a whole dataset is a dead sensor
+[rad] (0.5 deg = 0.0087 rad). Why this size: it is about one raw count of a CyberGlove
+sensor (nominal 0.45 deg/count), so a sensor stuck at one reading, or flickering by a count,
+falls below it, while any joint that takes part in grasping moves by tens of degrees over a
+dataset of grasps (the least-moving one spans 27 deg over the demo data, 18 deg over the
+reach-to-grasp recordings)."""
+
+
+@dataclass(frozen=True)
+class JointChannels:
+    """The joint channels of a set of recordings.
+
+    Attributes:
+        used: joints recognition compares (measured in every recording, alive), model order.
+        unmeasured: joints some recording's import filled with the default, model order.
+        dead: measured joints whose range is below ``tolerance``, model order.
+        ranges: each joint's range over all samples of all recordings [rad].
+        tolerance: the dead-sensor threshold applied [rad].
+    """
+
+    used: tuple[str, ...]
+    unmeasured: tuple[str, ...]
+    dead: tuple[str, ...]
+    ranges: dict[str, float]
+    tolerance: float = DEAD_RANGE_RAD
+
+    @property
+    def all_used(self) -> bool:
+        return len(self.used) == len(JOINT_NAMES)
+
+    def describe(self) -> str:
+        """One line: how many joints are used and which are left out, and why."""
+        text = f"{len(self.used)} of {len(JOINT_NAMES)} joints"
+        left = []
+        if self.unmeasured:
+            left.append("unmeasured " + ", ".join(self.unmeasured))
+        if self.dead:
+            left.append(
+                f"dead (range below {math.degrees(self.tolerance):g} deg) " + ", ".join(self.dead)
+            )
+        return text + (" (left out: " + "; ".join(left) + ")" if left else "")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "used": list(self.used),
+            "unmeasured": list(self.unmeasured),
+            "dead": list(self.dead),
+            "dead_range_rad": self.tolerance,
+            "range_rad": {j: round(r, 6) for j, r in self.ranges.items()},
+        }
+
+
+def joint_channels(
+    recordings: Iterable[Recording], tolerance: float = DEAD_RANGE_RAD
+) -> JointChannels:
+    """Which joints of ``recordings`` are measured, dead and used (see the module docstring).
+
+    Args:
+        recordings: the dataset (an empty one uses every joint).
+        tolerance: dead-sensor threshold on a joint's range [rad], >= 0.
+
+    Returns:
+        The :class:`JointChannels`; a joint a recording does not carry at all counts as
+        unmeasured.
+    """
+    if not (math.isfinite(tolerance) and tolerance >= 0):
+        raise ValueError(f"tolerance must be a finite angle >= 0 rad, got {tolerance}")
+    low = np.full(len(JOINT_NAMES), np.inf)
+    high = np.full(len(JOINT_NAMES), -np.inf)
+    measured_everywhere = np.ones(len(JOINT_NAMES), dtype=bool)
+    for rec in recordings:
+        columns = np.array([JOINT_INDEX[n] for n in rec.joint_names], dtype=np.intp)
+        np.minimum.at(low, columns, rec.q.min(axis=0))
+        np.maximum.at(high, columns, rec.q.max(axis=0))
+        has = np.zeros(len(JOINT_NAMES), dtype=bool)
+        has[[JOINT_INDEX[n] for n in rec.measured]] = True
+        measured_everywhere &= has
+    span = np.where(np.isfinite(low), high - low, 0.0)
+    unmeasured = tuple(j for j, m in zip(JOINT_NAMES, measured_everywhere, strict=True) if not m)
+    dead = tuple(
+        j
+        for j, m, r in zip(JOINT_NAMES, measured_everywhere, span, strict=True)
+        if m and r < tolerance
+    )
+    left_out = set(unmeasured) | set(dead)
+    return JointChannels(
+        used=tuple(j for j in JOINT_NAMES if j not in left_out),
+        unmeasured=unmeasured,
+        dead=dead,
+        ranges={j: float(r) for j, r in zip(JOINT_NAMES, span, strict=True)},
+        tolerance=float(tolerance),
+    )
+
+
+def masked_joint_angles(q: np.ndarray, used: Sequence[str], names: Sequence[str] = JOINT_NAMES):
+    """``q`` (..., len(names)) [rad] with every joint outside ``used`` held at 0 rad (a copy;
+    ``q`` itself when nothing changes)."""
+    drop = [i for i, n in enumerate(names) if n not in set(used)]
+    if not drop or not np.any(q[..., drop]):
+        return q
+    out = np.array(q, dtype=float)
+    out[..., drop] = 0.0
+    return out
+
+
+def recognition_view(rec: Recording, used: Sequence[str]) -> Recording:
+    """The recording as recognition sees it: joints outside ``used`` held at 0 rad.
+
+    The same object when that changes nothing (the usual case: every joint used, or the
+    left-out ones already at 0 rad, as the import fills unmeasured joints).
+    """
+    q = masked_joint_angles(rec.q, used, rec.joint_names)
+    return rec if q is rec.q else rec.replace(q=q)
+
+
+def dead_sensors(recordings: Sequence[Recording], tolerance: float = DEAD_RANGE_RAD) -> list[str]:
+    """Raw glove channels that feed a joint and whose contribution to it spans less than
+    ``tolerance`` [rad] over the recordings (gain x raw range, from the sensor map stored in
+    each recording's calibration); raw channels without a joint or a stored map are not
+    judged. Sorted names."""
+    span: dict[str, float] = {}
+    for rec in recordings:
+        channels = (rec.calibration.get("sensor_map") or {}).get("channels") or []
+        if rec.raw is None or rec.sensor_names is None or not channels:
+            continue
+        by_name = {str(c.get("name") or c.get("column")): c for c in channels}
+        low, high = rec.raw.min(axis=0), rec.raw.max(axis=0)
+        for k, name in enumerate(rec.sensor_names):
+            ch = by_name.get(name)
+            if ch is None or ch.get("joint") is None:
+                continue
+            unit = math.pi / 180.0 if ch.get("unit", "rad") == "deg" else 1.0
+            gain = abs(float(ch.get("gain", 1.0))) * unit
+            span[name] = max(span.get(name, 0.0), gain * float(high[k] - low[k]))
+    return sorted(n for n, s in span.items() if s < tolerance)
