@@ -19,7 +19,10 @@ def add_parser(sub) -> None:
         "smallest first, with a confidence per grasp (N^-2 normalised to sum 1). Held out by "
         "default: a recording that a model was fitted on (same content, whatever its name) is "
         "ranked against that model refitted without it; --in-sample ranks against the "
-        "library as it is and says so. Recordings are .mcap files or a dataset folder.",
+        "library as it is and says so. Only the joints the library's grasps were fitted on "
+        "are compared (measured by the glove and alive over their dataset; the others are "
+        "held at 0 rad) and the output says which. Recordings are .mcap files or a dataset "
+        "folder.",
     )
     p.add_argument(
         "files", nargs="+", type=Path, metavar="FILE", help=".mcap recordings or dataset folders"
@@ -99,6 +102,7 @@ def run(args: argparse.Namespace) -> int:
                 "norm": norm,
                 "features": features,
                 "in_sample": args.in_sample,
+                "joints_used": list(results[0].joints) if results else [],
                 "results": [r.to_dict() for r in results],
             }
         )
@@ -136,6 +140,8 @@ def run(args: argparse.Namespace) -> int:
         ],
         rows,
     )
+    if results:
+        print(f"joints compared: {_joints_text(results[0].joints)}")
     if any(r.ranking.rejected for r in results):
         print(
             "unknown: farther from every grasp than the --reject quantile of the library's "
@@ -149,3 +155,20 @@ def run(args: argparse.Namespace) -> int:
             f"their grasp's model was {verb}"
         )
     return 0
+
+
+def _joints_text(joints: tuple[str, ...]) -> str:
+    """How many joints were compared, and the ones left out (unmeasured or dead where the
+    library's grasps were fitted)."""
+    from studio.hand.joints import JOINT_NAMES
+
+    left = [j for j in JOINT_NAMES if j not in joints]
+    text = f"{len(joints)} of {len(JOINT_NAMES)}"
+    if not left:
+        return text + " (every joint measured and alive where the grasps were fitted)"
+    return (
+        text
+        + " (left out, unmeasured or dead where the grasps were fitted: "
+        + ", ".join(left)
+        + ")"
+    )

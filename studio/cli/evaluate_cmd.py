@@ -23,7 +23,9 @@ def add_parser(sub) -> None:
         "recording out; loso: leave one subject/operator out; kfold: stratified k-fold) and "
         "report the rate per grasp in the bands of the paper's Table 1 (>= 75 %, 50-75 %, < 50 %), "
         "the mean, and the same for the baselines: an HMM per grasp and nearest neighbour with "
-        "dynamic time warping, both on joint angles.",
+        "dynamic time warping, both on joint angles. Every method sees only the joints the "
+        "glove measured that move over the dataset (unmeasured and dead-sensor joints are "
+        "held at 0 rad, see 'studio info'); the output says which were used.",
     )
     p.add_argument("dataset", type=Path, help="dataset folder")
     p.add_argument("--scheme", choices=SCHEMES, default="loo", help="held-out scheme (default loo)")

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import json
 from collections import defaultdict
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Hashable, Iterable, Mapping
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
@@ -87,6 +87,21 @@ class GraspLibrary:
                     f"grasp {label!r} was fitted with other parameters than the library's"
                 )
         self._primitives = prims
+        self._derived: dict[Hashable, Any] = {}
+
+    def derived(self, key: Hashable, make: Callable[[], Any]) -> Any:
+        """A value computed from this library, once per ``key`` (``make()`` the first time).
+
+        A library is a value that never changes (every change makes a new one), so what is
+        derived from it, such as recognition's calibration, holds for its lifetime. Two
+        threads asking at once may both compute it; they get equal values.
+        """
+        try:
+            return self._derived[key]
+        except KeyError:
+            value = make()
+            self._derived[key] = value
+            return value
 
     @property
     def primitives(self) -> Mapping[str, GraspPrimitive]:

@@ -207,13 +207,29 @@ def library_calibration(
     demonstrations each held out from its grasp (:func:`~studio.recognition.calibration.
     fit_temperature`), and those demonstrations' held-out distances to their own grasp,
     sorted (what ``reject`` compares with); None where that cannot be done (the ``model``
-    classifier, pooled models, a grasp of one demonstration only, or one grasp)."""
+    classifier, pooled models, a grasp of one demonstration only, or one grasp).
+
+    Computed once per library value and setting (``GraspLibrary.derived``): for knn it
+    holds every demonstration out in turn, about 1 s for 180 demonstrations
+    (``benchmarks/bench_calibration_cache.py``)."""
+    key = ("library_calibration", classifier, features, norm, int(neighbours))
+    return library.derived(
+        key, lambda: fit_library_calibration(library, classifier, features, norm, neighbours)
+    )
+
+
+def fit_library_calibration(
+    library: GraspLibrary, classifier: str, features: str, norm: str, neighbours: int
+) -> tuple[float, np.ndarray] | None:
+    """:func:`library_calibration` computed afresh (not cached)."""
     found = _held_out_library_distances(library, classifier, features, norm, neighbours)
     if found is None:
         return None
     dist, codes = found
     own = np.sort(dist[np.arange(len(codes)), codes])
-    return fit_temperature(dist, codes), own[np.isfinite(own)]
+    own = own[np.isfinite(own)]
+    own.setflags(write=False)  # shared by every later call on this library
+    return fit_temperature(dist, codes), own
 
 
 def _held_out_library_distances(

@@ -248,6 +248,12 @@ class ClassifyResponse(BaseModel):
         description="the nearest grasp is farther than the reject quantile: best is 'unknown'",
     )
     ranking: list[RankedGrasp] = Field(description="best first")
+    joints_used: list[str] = Field(
+        default_factory=list,
+        description="the joints recognition compared, as the library's grasps were fitted: "
+        "measured by the glove and alive over their dataset (unmeasured and dead-sensor "
+        "joints are held at 0 rad)",
+    )
 
 
 class ReplayRequest(_Strict):
