@@ -156,3 +156,17 @@ def test_library_calibration_is_computed_once_per_library_value(recordings, monk
     assert fresh[0] == cached[0] and np.array_equal(fresh[1], cached[1])
     assert not cached[1].flags.writeable
     assert first[0].ranking.probabilities  # the knn answer is calibrated
+
+
+@pytest.mark.parametrize("command", ["evaluate", "classify", "fit", "info"])
+def test_help_of_the_recognition_commands_prints(command, capsys):
+    # the spec's help texts hold '%' ("99 % of them"), which argparse once took for a field
+    with pytest.raises(SystemExit) as stop:
+        main([command, "--help"])
+    assert stop.value.code == 0
+    out = capsys.readouterr().out
+    assert "--reject" in out or command == "info"
+    if command == "evaluate":
+        assert "--leave-grasp-out" in out and "reliability diagram" in out
+    if command == "info":
+        assert "dead sensor" in out

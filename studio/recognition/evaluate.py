@@ -182,8 +182,7 @@ def evaluate_recordings(
         )
         predicted = [classes[i] for i in np.argmin(dist, axis=1)]
         true = [classes.index(x) for x in labels]
-        calibration = calibration_summary(dist, true, test_sets, reject)
-        reliability = calibration_reliability(dist, true, test_sets)
+        calibration, reliability = calibration_figures(dist, true, test_sets, reject)
     results = [merged_result("ts", labels, predicted, merger, time.perf_counter() - start)]
     open_set = None
     if leave_grasp_out:
@@ -229,18 +228,6 @@ def evaluate_recordings(
     )
 
 
-def calibration_reliability(
-    dist: np.ndarray, true: Sequence[int], folds: Sequence[np.ndarray]
-) -> list[dict[str, float | None]]:
-    """The reliability diagram of the cross-fitted probabilities of the TS distances
-    (each fold's temperature fitted on the other folds, as :func:`calibration_summary`)."""
-    from studio.recognition.calibration import cross_fitted, reliability_bins
-
-    t = np.asarray(true)
-    probs, _ = cross_fitted(dist, t, folds)
-    return reliability_bins(probs, t)
-
-
 REJECT_QUANTILE = 0.99
 """The evaluation's rejection figures where the spec has no ``reject``: "unknown" beyond
 the 99 % quantile of the other folds' own-grasp distances."""
@@ -257,10 +244,22 @@ def calibration_summary(
     and answering unknown by the ``reject`` quantile (the spec's, else
     ``REJECT_QUANTILE``; see :func:`~studio.recognition.calibration.distance_rejection`):
     fraction rejected, rate of the accepted."""
+    return calibration_figures(dist, true, folds, reject)[0]
+
+
+def calibration_figures(
+    dist: np.ndarray,
+    true: Sequence[int],
+    folds: Sequence[np.ndarray],
+    reject: float = REJECT_QUANTILE,
+) -> tuple[dict[str, float], list[dict[str, float | None]]]:
+    """:func:`calibration_summary` and the reliability diagram of the same cross-fitted
+    probabilities (:func:`~studio.recognition.calibration.reliability_bins`), fitted once."""
     from studio.recognition.calibration import (
         cross_fitted,
         distance_rejection,
         expected_calibration_error,
+        reliability_bins,
         with_rejection,
     )
     from studio.recognition.classify import confidences
@@ -275,4 +274,4 @@ def calibration_summary(
         "reject": reject,
         "rejected": rejected,
         "accepted_rate": accepted_rate,
-    }
+    }, reliability_bins(probs, t)
