@@ -234,3 +234,20 @@ def test_load_dataset_keeps_measured_joints(tmp_path, imported):
     write_recording(folder / "a__b__00.mcap", rec, frames_fn=None)
     (loaded,) = load_dataset(folder).recordings.values()
     assert loaded.measured == rec.measured
+
+
+def test_shipped_maps_record_fed_and_coupled_joints_as_measured():
+    from studio.gloves.library import load_glove_map
+
+    cg18 = load_glove_map("cyberglove18")
+    recorded = cg18.recorded_joints()
+    assert "middle_abd" not in recorded  # the middle finger is the abduction reference
+    assert {"index_dip", "middle_dip", "ring_dip", "pinkie_dip"} <= set(recorded)  # coupled
+    assert not set(cg18.measured_joints()) & {"index_dip", "pinkie_dip"}  # no DIP sensor
+    cg22 = load_glove_map("cyberglove22")
+    assert set(cg22.recorded_joints()) == set(cg22.measured_joints())  # DIP sensors: no coupling
+    raw = np.full((5, len(cg18.channels)), 100.0)
+    from studio.recordings.from_glove import recording_from_raw
+
+    rec = recording_from_raw(np.arange(5) * 0.01, raw, cg18, label="x")
+    assert rec.measured == recorded and rec.measured_joints == recorded

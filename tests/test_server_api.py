@@ -222,7 +222,7 @@ def test_classify_held_out_recording(client):
     (res,) = r.json()
     assert res["best"] == "cylinder" and len(res["ranking"]) == 3
     assert res["held_out"] is True and res["seen_in_training"] == []
-    # the demo glove has no middle_abd sensor: the joint never moves, and is not compared
+    # the demo glove has no middle_abd sensor: the joint is not compared
     assert len(res["joints_used"]) == 19 and "middle_abd" not in res["joints_used"]
     assert sum(x["confidence"] for x in res["ranking"]) == pytest.approx(1.0)
     assert [x["norm"] for x in res["ranking"]] == sorted(x["norm"] for x in res["ranking"])
