@@ -43,7 +43,8 @@ def test_cli_options_are_generated_from_the_spec(command):
     for p in PARAMS:
         action = actions[f"spec_{p.name}"]
         assert action.option_strings == [p.option]
-        assert p.help in action.help and str(p.default) in action.help
+        shown = action.help.replace("%%", "%")  # argparse's escape of a literal '%'
+        assert p.help in shown and str(p.default) in shown
         assert (tuple(action.choices) if action.choices else ()) == p.options
     ns = parser.parse_args(
         [command, "sessions/demo", "--clusters", "7", "--method", "gk"]
