@@ -41,7 +41,12 @@ from studio.primitives.primitive import GraspPrimitive
 from studio.recognition.classify import Ranking, classify
 from studio.recognition.evaluate import EvaluationReport, evaluate_recordings
 from studio.recognition.merge import parse_groups
-from studio.recordings.channels import JointChannels, joint_channels, recognition_view
+from studio.recordings.channels import (
+    JointChannels,
+    channel_summary,
+    joint_channels,
+    recognition_view,
+)
 from studio.recordings.recording import Recording
 from studio.saved_sessions import (
     SavedSession,
@@ -203,7 +208,15 @@ class Workspace:
     def joint_channels(self) -> JointChannels:
         """Which of the dataset's joints are measured, dead and used by recognition
         (:func:`~studio.recordings.channels.joint_channels` over every recording)."""
-        return joint_channels(self.recordings.values())
+        ids = self.store.ids()
+        with self.store.lock:  # per recording, cached under its id (dropped with it)
+            summaries = [
+                self.store.cache.get_or_make(
+                    ("channels", i), functools.partial(channel_summary, self.store.get(i))
+                )
+                for i in ids
+            ]
+        return joint_channels((), summaries=summaries)
 
     def recognition_arrays(
         self, targets: Sequence[str | Recording], n_steps: int, joints: Sequence[str]

@@ -251,3 +251,10 @@ def test_shipped_maps_record_fed_and_coupled_joints_as_measured():
 
     rec = recording_from_raw(np.arange(5) * 0.01, raw, cg18, label="x")
     assert rec.measured == recorded and rec.measured_joints == recorded
+
+
+def test_workspace_channels_follow_the_dataset(imported):
+    ws = Workspace.of_recordings({f"r{i}": r for i, r in enumerate(imported[True])})
+    assert ws.joint_channels() == joint_channels(imported[True])
+    assert joint_channels([]).used == JOINT_NAMES  # an empty dataset hides nothing
+    json.dumps(joint_channels([]).to_dict(), allow_nan=False)

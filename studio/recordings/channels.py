@@ -82,14 +82,35 @@ class JointChannels:
         }
 
 
+ChannelSummary = tuple[np.ndarray, np.ndarray, np.ndarray]
+"""One recording's lowest and highest angle of every model joint [rad] and whether a sensor
+measured it, each (N_JOINTS,) in model order (a joint it does not carry: inf, -inf, False)."""
+
+
+def channel_summary(rec: Recording) -> ChannelSummary:
+    """The :data:`ChannelSummary` of one recording (what :func:`joint_channels` combines)."""
+    low = np.full(len(JOINT_NAMES), np.inf)
+    high = np.full(len(JOINT_NAMES), -np.inf)
+    columns = [JOINT_INDEX[n] for n in rec.joint_names]
+    low[columns] = rec.q.min(axis=0)
+    high[columns] = rec.q.max(axis=0)
+    measured = np.zeros(len(JOINT_NAMES), dtype=bool)
+    measured[[JOINT_INDEX[n] for n in rec.measured]] = True
+    return low, high, measured
+
+
 def joint_channels(
-    recordings: Iterable[Recording], tolerance: float = DEAD_RANGE_RAD
+    recordings: Iterable[Recording],
+    tolerance: float = DEAD_RANGE_RAD,
+    summaries: Iterable[ChannelSummary] | None = None,
 ) -> JointChannels:
     """Which joints of ``recordings`` are measured, dead and used (see the module docstring).
 
     Args:
         recordings: the dataset (an empty one uses every joint).
         tolerance: dead-sensor threshold on a joint's range [rad], >= 0.
+        summaries: the recordings' :func:`channel_summary`, when the caller has them
+            cached (``recordings`` is then not read).
 
     Returns:
         The :class:`JointChannels`; a joint a recording does not carry at all counts as
@@ -97,16 +118,12 @@ def joint_channels(
     """
     if not (math.isfinite(tolerance) and tolerance >= 0):
         raise ValueError(f"tolerance must be a finite angle >= 0 rad, got {tolerance}")
-    low = np.full(len(JOINT_NAMES), np.inf)
-    high = np.full(len(JOINT_NAMES), -np.inf)
-    measured_everywhere = np.ones(len(JOINT_NAMES), dtype=bool)
-    for rec in recordings:
-        columns = np.array([JOINT_INDEX[n] for n in rec.joint_names], dtype=np.intp)
-        np.minimum.at(low, columns, rec.q.min(axis=0))
-        np.maximum.at(high, columns, rec.q.max(axis=0))
-        has = np.zeros(len(JOINT_NAMES), dtype=bool)
-        has[[JOINT_INDEX[n] for n in rec.measured]] = True
-        measured_everywhere &= has
+    found = list(summaries) if summaries is not None else [channel_summary(r) for r in recordings]
+    if not found:  # nothing says a joint is unmeasured or dead
+        return JointChannels(JOINT_NAMES, (), (), dict.fromkeys(JOINT_NAMES, 0.0), tolerance)
+    low = np.min([f[0] for f in found], axis=0)
+    high = np.max([f[1] for f in found], axis=0)
+    measured_everywhere = np.all([f[2] for f in found], axis=0)
     span = np.where(np.isfinite(low), high - low, 0.0)
     unmeasured = tuple(j for j, m in zip(JOINT_NAMES, measured_everywhere, strict=True) if not m)
     dead = tuple(
