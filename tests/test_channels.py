@@ -258,3 +258,16 @@ def test_workspace_channels_follow_the_dataset(imported):
     assert ws.joint_channels() == joint_channels(imported[True])
     assert joint_channels([]).used == JOINT_NAMES  # an empty dataset hides nothing
     json.dumps(joint_channels([]).to_dict(), allow_nan=False)
+
+
+def test_a_library_of_grasps_fitted_on_other_joints_says_to_refit(imported):
+    from studio.errors import ParameterError
+
+    ws = Workspace.of_recordings(imported[True])
+    library = ws.fit_all(ModelSpec(n_clusters=4))
+    label = library.labels[0]
+    other = ws.explore(library.spec, label=label).primitive
+    other.joints_ = JOINT_NAMES  # as if fitted before the dead sensor was found
+    ws.add_to_library(other)
+    with pytest.raises(ParameterError, match="fitted on different joints.*fit all grasps again"):
+        ws.classify(list(ws.recordings)[:1])

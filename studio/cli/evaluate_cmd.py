@@ -48,7 +48,8 @@ def add_parser(sub) -> None:
         "answered 'unknown' by the rejection threshold (--reject Q, default 0.99); reports, "
         "per grasp, how many of its recordings were answered unknown, how many of the known "
         "grasps' held-out recordings were falsely rejected, and the open-set rate ('unknown' "
-        "right for the missing grasp only) with and without rejection",
+        "right for the missing grasp only) with and without rejection (with --tune, for "
+        "the setting the options give)",
     )
     p.add_argument(
         "--plot",
