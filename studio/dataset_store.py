@@ -1,7 +1,8 @@
 """A dataset folder's recordings in memory, with the arrays derived from them cached.
 
-The dataset (a folder of MCAP recordings) is loaded once; recordings are added and removed
-through :class:`DatasetStore`, which keeps the folder and its in-memory view in step.
+The dataset (a folder of MCAP recordings) is loaded once; recordings are added, relabelled,
+renamed, deleted (into the folder's trash) and restored through :class:`DatasetStore`, which
+keeps the folder and its in-memory view in step (:mod:`studio.recordings.edits`).
 Normalised demonstrations (fingertips and joint angles at N steps) and full-rate fingertips
 are cached per recording id, so a refit never recomputes kinematics. The cache is bounded
 by bytes (``cache_bytes``, default :data:`DEFAULT_CACHE_BYTES`): past the bound the least
@@ -13,7 +14,8 @@ from __future__ import annotations
 
 import threading
 from collections import OrderedDict
-from collections.abc import Callable, Hashable, Mapping
+from collections.abc import Callable, Hashable, Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +25,18 @@ from studio.errors import FormatError, NotFoundError
 from studio.primitives.library import KinematicsCache
 from studio.primitives.normalise import DEFAULT_STEPS, normalised_demo
 from studio.recordings.dataset import load_dataset
+from studio.recordings.edits import (
+    DatasetWriteError,
+    RecordingConflictError,
+    TrashEntry,
+    check_label,
+    check_recording_id,
+    restore_recording,
+    rewrite_recording,
+    trash_entry,
+    trash_recording,
+)
+from studio.recordings.mcap_io import read_recording
 from studio.recordings.recording import Recording
 
 DEFAULT_CACHE_BYTES = 256 * 2**20
@@ -186,13 +200,105 @@ class DatasetStore:
                 self.recordings[rec_id] = rec
                 self.normalised(rec_id, DEFAULT_STEPS)
 
-    def delete(self, rec_id: str) -> Recording:
-        """Remove a recording from the folder and the store (NotFoundError when unknown)."""
+    def delete(self, rec_id: str) -> tuple[Recording, TrashEntry]:
+        """Move a recording into the dataset's trash and drop it from the store; the entry's
+        token undoes it (:meth:`restore`). NotFoundError when unknown."""
+        with self.lock, self._writing("delete"):
+            rec = self.get(rec_id)
+            entry = trash_recording(self.folder, rec_id, rec.label)
+            del self.recordings[rec_id]
+            self._forget(rec_id)
+            return rec, entry
+
+    def restore(self, token: str) -> tuple[str, Recording]:
+        """Put a deleted recording back under its id, byte for byte (the token of
+        :meth:`delete`); RecordingConflictError when its id or its content is in the
+        dataset again, UnknownUndoError when the trash does not hold the token."""
+        with self.lock:
+            self._require_folder("restore")
+            entry = trash_entry(self.folder, token)
+            self._check_free(entry.rec_id)
+            rec = read_recording(entry.path(self.folder))
+            holder = self.by_hash().get(rec.content_hash)
+            if holder is not None:
+                raise RecordingConflictError(
+                    f"cannot undo the deletion of {entry.rec_id!r}: recording {holder!r} holds "
+                    "the same motion now (uploaded again?); delete it first"
+                )
+            with self._writing("restore"):
+                restore_recording(self.folder, entry)
+            self.recordings[entry.rec_id] = rec
+            self.normalised(entry.rec_id, DEFAULT_STEPS)
+            return entry.rec_id, rec
+
+    def edit(
+        self,
+        rec_id: str,
+        new_id: str | None = None,
+        label: str | None = None,
+        subject: str | None = None,
+    ) -> tuple[str, Recording]:
+        """Relabel and/or rename a recording: its file is rewritten as one committed batch
+        (the old file stays whole on any failure). The derived arrays do not depend on the
+        label, subject or id: they are kept (under the new id). Returns (id, recording).
+
+        Raises:
+            NotFoundError: ``rec_id`` is unknown.
+            ParameterError: a bad id, an empty or over-long label or subject.
+            RecordingConflictError: ``new_id`` is taken.
+        """
         with self.lock:
             rec = self.get(rec_id)
-            (self.folder / f"{rec_id}.mcap").unlink(missing_ok=True)
+            self._require_folder("change")
+            new_id = rec_id if new_id is None else check_recording_id(new_id, "new id")
+            changes = {}
+            if label is not None:
+                changes["label"] = check_label(label, "label")
+            if subject is not None:
+                changes["subject"] = check_label(subject, "subject")
+            changes = {k: v for k, v in changes.items() if getattr(rec, k) != v}
+            if new_id == rec_id and not changes:
+                return rec_id, rec  # nothing to change: nothing is written
+            if new_id != rec_id:
+                self._check_free(new_id)
+            new = rec.replace(**changes) if changes else rec
+            with self._writing("change"):
+                rewrite_recording(self.folder, rec_id, new_id, new if changes else None)
             del self.recordings[rec_id]
-            for key in self.cache.keys():
-                if isinstance(key, tuple) and key[1] == rec_id:
-                    self.cache.pop(key)
-            return rec
+            self.recordings[new_id] = new
+            if new_id != rec_id:
+                self._forget(rec_id)
+                self.normalised(new_id, DEFAULT_STEPS)
+            return new_id, new
+
+    def _check_free(self, rec_id: str) -> None:
+        """RecordingConflictError when a recording (or a file) of that id exists."""
+        if f"{rec_id}.mcap" in self.taken_names():
+            raise RecordingConflictError(
+                f"a recording named {rec_id!r} is in the dataset already; choose another name"
+            )
+
+    def _forget(self, rec_id: str) -> None:
+        """Drop the cached derived arrays of ``rec_id``."""
+        for key in self.cache.keys():
+            if isinstance(key, tuple) and key[1] == rec_id:
+                self.cache.pop(key)
+
+    def _require_folder(self, what: str) -> None:
+        if self.folder is None:
+            raise DatasetWriteError(
+                f"cannot {what} a recording: this dataset lives in no folder (read-only)"
+            )
+
+    @contextmanager
+    def _writing(self, what: str) -> Iterator[None]:
+        """A read-only store, or a folder the server cannot write, is a DatasetWriteError
+        (its message names no server path)."""
+        self._require_folder(what)
+        try:
+            yield
+        except OSError as exc:
+            raise DatasetWriteError(
+                f"cannot {what} the recording: the dataset folder cannot be written "
+                f"({type(exc).__name__}: {exc.strerror or 'error'}); nothing was changed"
+            ) from None

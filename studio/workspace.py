@@ -256,6 +256,14 @@ class Workspace:
         self.library = GraspLibrary(spec, {p.label: p for p in prims})
         return self.library
 
+    def grasps_fitted_on(self, content_hash: str) -> list[str]:
+        """Grasps of the library whose model was fitted on the recording of that content
+        (``Recording.content_hash``: the same whatever its label or name)."""
+        prims = self.library.primitives
+        return sorted(
+            label for label, p in prims.items() if content_hash in getattr(p, "trained_on_", ())
+        )
+
     # ------------------------------------------------------------------ recognition
     def _refit_without(self, prim: GraspPrimitive, content_hash: str) -> GraspPrimitive:
         """``prim`` fitted again on its demonstrations less one (found by content hash)."""

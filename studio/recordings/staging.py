@@ -6,14 +6,16 @@ atomic) and made visible in three steps:
 
 1. every file is written in the staging folder (``<staging>/out/NAME.mcap``);
 2. **the commit point**: the manifest ``<staging>/COMMIT.json`` (``{"files": [NAME...],
-   "dir": "out"}``) is written by one atomic rename;
-3. each file is renamed into the dataset folder, then the staging folder is removed.
+   "dir": "out", "remove": [OLD...]}``) is written by one atomic rename;
+3. each file is renamed into the dataset folder, each file of ``remove`` (the old name of a
+   renamed recording) is deleted, then the staging folder is removed.
 
 A crash before step 2 leaves a staging folder without a manifest: :func:`clean_leftovers`
 removes it (nothing of the batch appears). A crash during step 3 leaves a manifest:
 :func:`clean_leftovers` moves the files still staged into the dataset (all of the batch
-appears). While step 3 runs, :func:`load_dataset <studio.recordings.dataset.load_dataset>`
-hides every file a manifest lists (:func:`pending_names`), so no reader sees part of a batch.
+appears, and the files it replaces are gone). While step 3 runs,
+:func:`load_dataset <studio.recordings.dataset.load_dataset>` hides every file a manifest
+lists (:func:`pending_names`), so no reader sees part of a batch.
 """
 
 from __future__ import annotations
@@ -42,21 +44,26 @@ def new_staging(folder: str | Path) -> Path:
     return path
 
 
-def commit_batch(staging: Path, folder: Path, names: Sequence[str]) -> list[Path]:
+def commit_batch(
+    staging: Path, folder: Path, names: Sequence[str], remove: Sequence[str] = ()
+) -> list[Path]:
     """Move the files ``staging/out/NAME`` into ``folder`` as one batch.
 
     Writes the manifest (the commit point), renames each file into ``folder`` (replacing a
-    file of the same name), then removes the manifest. If a rename fails, the files
-    already moved are moved back and the error is raised: nothing of the batch stays.
+    file of the same name), deletes the files ``remove`` of ``folder`` (plain names not in
+    ``names``: what a rename leaves), then removes the manifest. If a rename fails, the
+    files already moved are moved back and the error is raised: nothing of the batch stays.
 
     Returns:
         The files in ``folder``, in the order of ``names``.
     """
     staging, folder = Path(staging), Path(folder)
-    names = list(names)
+    names, remove = list(names), list(remove)
+    if any(r in names or not _plain(r) for r in remove):
+        raise ValueError(f"remove must list other plain file names than the batch's: {remove}")
     manifest = staging / MANIFEST
-    atomic_write_text(manifest, json.dumps({"files": names, "dir": FILES_DIR}))
-    _fsync_dir(staging)  # the commit point is on disk before anything moves
+    atomic_write_text(manifest, json.dumps({"files": names, "dir": FILES_DIR, "remove": remove}))
+    fsync_dir(staging)  # the commit point is on disk before anything moves
     moved: list[str] = []
     try:
         for name in names:
@@ -67,12 +74,19 @@ def commit_batch(staging: Path, folder: Path, names: Sequence[str]) -> list[Path
             os.replace(folder / name, staging / FILES_DIR / name)
         manifest.unlink()
         raise
-    _fsync_dir(folder)  # the renames are on disk before the manifest goes
+    for name in remove:  # past the commit point: a crash here is rolled forward
+        (folder / name).unlink(missing_ok=True)
+    fsync_dir(folder)  # the renames are on disk before the manifest goes
     manifest.unlink()
     return [folder / n for n in names]
 
 
-def _fsync_dir(folder: Path) -> None:
+def _plain(name: str) -> bool:
+    """A plain, visible file name (no folder part, no leading dot)."""
+    return bool(name) and name == Path(name).name and not name.startswith(".")
+
+
+def fsync_dir(folder: Path) -> None:
     """Flush a folder's entries (renames, new files) to disk: a power cut keeps them."""
     fd = os.open(folder, os.O_RDONLY)
     try:
@@ -89,11 +103,15 @@ def _manifest(staging: Path) -> dict | None:
     except (OSError, ValueError):
         return None
     files = doc.get("files") if isinstance(doc, dict) else None
-    if not (isinstance(files, list) and all(isinstance(f, str) for f in files)):
+    remove = doc.get("remove", []) if isinstance(doc, dict) else None
+    for names in (files, remove):
+        if not (isinstance(names, list) and all(isinstance(f, str) for f in names)):
+            return None
+        if not all(_plain(f) for f in names):
+            return None  # only plain file names: a manifest never touches files elsewhere
+    if set(files) & set(remove):
         return None
-    if any(f != Path(f).name or f.startswith(".") for f in files):
-        return None  # only plain file names: a manifest never moves files elsewhere
-    return doc
+    return {**doc, "remove": remove}
 
 
 def pending_names(folder: str | Path) -> set[str]:
@@ -110,7 +128,8 @@ def clean_leftovers(folder: str | Path) -> list[str]:
     """Finish or undo what a crash left in ``folder``; call it at start-up, before loading.
 
     - a staging folder (``.upload-*``) whose batch was committed: its remaining files are
-      moved into ``folder`` (the whole batch appears), then the folder is removed;
+      moved into ``folder`` (the whole batch appears) and the files it replaces
+      (``remove``) are deleted, then the folder is removed;
     - any other staging folder: removed (nothing of its batch appears);
     - hidden temporary files of an interrupted atomic write (``.*.tmp``): removed.
 
@@ -133,7 +152,7 @@ def clean_leftovers(folder: str | Path) -> list[str]:
             continue
         doc = _manifest(staging)
         if doc is not None:
-            moved = _roll_forward(staging, folder, doc["files"])
+            moved = _roll_forward(staging, folder, doc["files"], doc["remove"])
             done.append(f"completed batch {staging.name}: moved {moved} file(s) into {folder}")
         else:
             done.append(f"removed staging folder {staging.name} (batch not committed)")
@@ -145,12 +164,16 @@ def clean_leftovers(folder: str | Path) -> list[str]:
     return done
 
 
-def _roll_forward(staging: Path, folder: Path, names: list[str]) -> int:
-    """Move the batch files still in ``staging`` into ``folder``; how many were moved."""
+def _roll_forward(staging: Path, folder: Path, names: list[str], remove: list[str]) -> int:
+    """Move the batch files still in ``staging`` into ``folder`` and delete the files it
+    replaces (``remove``, only once every file of the batch is in); how many were moved."""
     moved = 0
     for name in names:
         src = staging / FILES_DIR / name
         if src.is_file():
             os.replace(src, folder / name)
             moved += 1
+    if all((folder / name).is_file() for name in names):
+        for name in remove:
+            (folder / name).unlink(missing_ok=True)
     return moved

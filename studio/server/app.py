@@ -4,7 +4,8 @@ Error contract: every error is JSON ``{"error": message, ...}``.
 
 - :class:`~studio.errors.StudioError` (bad file, bad parameter...): 400;
   :class:`~studio.server.errors.NotFoundError`: 404 with ``valid`` (the known ids/labels);
-  :class:`~studio.server.errors.UploadTooLargeError`: 413.
+  :class:`~studio.server.errors.UploadTooLargeError`: 413; a conflict (a saved session's
+  name, a recording name taken, a dataset folder that cannot be written): 409.
 - :class:`~studio.server.state.ServerBusyError` (the fit pool and its queue are full) and
   :class:`~studio.server.state.WorkCancelled` (the server stops): 503 with ``Retry-After``.
 - a request body that does not arrive within ``body_timeout`` seconds: 408.
@@ -32,6 +33,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from studio import __version__
 from studio.errors import StudioError
 from studio.primitives import GraspLibrary
+from studio.recordings.edits import DatasetWriteError, RecordingConflictError
 from studio.saved_sessions import DatasetMismatchError, SessionExistsError
 from studio.server.errors import NotFoundError, UploadTooLargeError
 from studio.server.security import AccessMiddleware, AccessPolicy
@@ -158,6 +160,8 @@ def _install_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(SessionExistsError)
     @app.exception_handler(DatasetMismatchError)
+    @app.exception_handler(RecordingConflictError)
+    @app.exception_handler(DatasetWriteError)
     async def conflict(_request: Request, exc: StudioError) -> JSONResponse:
         return JSONResponse({"error": str(exc), "type": type(exc).__name__}, status_code=409)
 

@@ -1,21 +1,34 @@
-"""``/api/recordings``: list, read, upload and delete the shared dataset's recordings."""
+"""``/api/recordings``: list, read, upload, relabel, rename, delete (with undo) the shared
+dataset's recordings.
+
+Changes follow the upload's rules (the access policy's same-origin writes and token) and keep
+what is stored whole (:mod:`studio.recordings.edits`): a relabel or rename rewrites the file
+as one committed batch; a delete moves it into the dataset's trash, from where its undo
+token puts it back byte for byte. The derived arrays (fingertips, normalised demonstrations)
+depend on the motion only, so they stay cached; a library model fitted on a recording keeps
+it under the label it had then (``library_fitted_on`` names those grasps: refit them).
+"""
 
 from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, File, Form, Query, Response, UploadFile
+from fastapi import APIRouter, Body, File, Form, Query, Response, UploadFile
 from starlette.datastructures import UploadFile as StarletteUpload
 
 from studio.errors import ParameterError
 from studio.hand.joints import FINGERS, JOINT_NAMES
 from studio.recordings.recording import Recording
-from studio.server.deps import State
+from studio.server.deps import Session, State
 from studio.server.ingest import ImportRequest, import_upload
 from studio.server.schemas import (
+    DeleteResult,
     RecordingDetail,
+    RecordingEdit,
+    RecordingEditResult,
     RecordingInfo,
     RecordingList,
+    RestoreResult,
     UploadResult,
     error_responses,
 )
@@ -161,12 +174,90 @@ def upload_recording(
     return UploadResult(added=rows, existing=existing)
 
 
+def _fitted_on(state: State, session: str, rec: Recording) -> list[str]:
+    """Grasps of the session's library fitted on ``rec`` (found by its content hash)."""
+    return state.workspace(session).grasps_fitted_on(rec.content_hash)
+
+
+def _edit_note(old: Recording, new: Recording, fitted: list[str]) -> str:
+    if not fitted:
+        return "no model of your library was fitted on this recording"
+    grasps = ", ".join(fitted)
+    if old.label == new.label:
+        return f"the library's model of {grasps} was fitted on this recording; it stays as it is"
+    return (
+        f"the library's model of {grasps} was fitted on this recording when it was labelled "
+        f"{old.label!r}; refit (Fit all grasps) so that the library follows the label "
+        f"{new.label!r}"
+    )
+
+
+@router.patch(
+    "/{rec_id}",
+    response_model=RecordingEditResult,
+    summary="relabel and/or rename a recording (its file is rewritten atomically)",
+    responses=error_responses(400, 404, 408, 409, 413, 422),
+)
+def edit_recording(
+    rec_id: str,
+    state: State,
+    session: Session,
+    edit: Annotated[RecordingEdit, Body(description="a new label, subject and/or id")],
+) -> RecordingEditResult:
+    """Give a recording a new label, subject or id (its file name). The file is written anew
+    in a staging folder and committed in one step: a failure or a crash leaves the old
+    file as it was. 409 when the new id is taken."""
+    store = state.store
+    with store.lock:
+        old = store.get(rec_id)
+        new_id, new = store.edit(rec_id, edit.id, edit.label, edit.subject)
+    changed = [k for k in ("label", "subject") if getattr(old, k) != getattr(new, k)]
+    changed += ["id"] if new_id != rec_id else []
+    fitted = _fitted_on(state, session, new)
+    if changed:
+        state.events.publish(
+            "recording_changed", id=rec_id, new_id=new_id, label=new.label, changed=changed
+        )
+    return RecordingEditResult(
+        recording=info(new_id, new),
+        previous=info(rec_id, old),
+        changed=changed,
+        library_fitted_on=fitted,
+        note=_edit_note(old, new, fitted),
+    )
+
+
 @router.delete(
     "/{rec_id}",
-    summary="delete a recording from the dataset folder",
-    responses=error_responses(400, 404, 422),
+    response_model=DeleteResult,
+    summary="delete a recording (into the dataset's trash: undo restores it)",
+    responses=error_responses(400, 404, 409, 422),
 )
-def delete_recording(rec_id: str, state: State) -> dict:
-    rec = state.store.delete(rec_id)
+def delete_recording(rec_id: str, state: State, session: Session) -> DeleteResult:
+    """The file is moved into the dataset folder's trash (``.trash/``, the last 50
+    deletions kept); ``POST /api/recordings/deleted/{undo}/restore`` puts it back."""
+    rec, entry = state.store.delete(rec_id)
     state.events.publish("recording_deleted", id=rec_id, label=rec.label)
-    return {"deleted": rec_id, "remaining": len(state.store.ids())}
+    return DeleteResult(
+        deleted=rec_id,
+        label=rec.label,
+        remaining=len(state.store.ids()),
+        undo=entry.token,
+        library_fitted_on=_fitted_on(state, session, rec),
+    )
+
+
+@router.post(
+    "/deleted/{token}/restore",
+    response_model=RestoreResult,
+    summary="undo a delete: the recording back under its id, byte for byte",
+    responses=error_responses(400, 404, 409, 422),
+)
+def restore_recording(token: str, state: State, session: Session) -> RestoreResult:
+    """404 when the trash no longer holds the deletion (undone already, or purged); 409
+    when its id, or its content, is in the dataset again."""
+    rec_id, rec = state.store.restore(token)
+    state.events.publish("recording_added", ids=[rec_id])
+    return RestoreResult(
+        restored=info(rec_id, rec), library_fitted_on=_fitted_on(state, session, rec)
+    )

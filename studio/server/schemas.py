@@ -71,6 +71,69 @@ class UploadResult(BaseModel):
     )
 
 
+RECORDING_ID_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]{0,79}$"
+
+
+class RecordingEdit(_Strict):
+    """``PATCH /api/recordings/{id}``: a new label, subject and/or name (at least one)."""
+
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"minProperties": 1})
+
+    label: str | None = Field(
+        None, min_length=1, max_length=80, description="the grasp the recording shows"
+    )
+    subject: str | None = Field(
+        None, min_length=1, max_length=80, description="who made the recording"
+    )
+    id: str | None = Field(
+        None,
+        min_length=1,
+        max_length=80,
+        pattern=RECORDING_ID_PATTERN,
+        description="a new name (file stem): 1-80 letters, digits, '.', '_' or '-'",
+    )
+
+    @model_validator(mode="after")
+    def _check_some(self) -> RecordingEdit:
+        if self.label is None and self.subject is None and self.id is None:
+            raise ValueError("give a new label, subject or id")
+        return self
+
+
+class RecordingEditResult(BaseModel):
+    """What a relabel / rename changed."""
+
+    recording: RecordingInfo = Field(description="the recording as it is now")
+    previous: RecordingInfo = Field(description="the recording as it was")
+    changed: list[str] = Field(description="the fields that changed: label, subject, id")
+    library_fitted_on: list[str] = Field(
+        description="grasps of the caller's library whose model was fitted on this "
+        "recording: they keep it under its old label until refitted (Fit all grasps)"
+    )
+    note: str = Field(description="what the change means for the library, in words")
+
+
+class DeleteResult(BaseModel):
+    """``DELETE /api/recordings/{id}``: the recording went into the dataset's trash."""
+
+    deleted: str = Field(description="the id of the deleted recording")
+    label: str
+    remaining: int = Field(description="recordings left in the dataset")
+    undo: str = Field(description="token of POST /api/recordings/deleted/{token}/restore")
+    library_fitted_on: list[str] = Field(
+        description="grasps of the caller's library whose model was fitted on it"
+    )
+
+
+class RestoreResult(BaseModel):
+    """``POST /api/recordings/deleted/{token}/restore``: the recording is back."""
+
+    restored: RecordingInfo
+    library_fitted_on: list[str] = Field(
+        description="grasps of the caller's library whose model was fitted on it"
+    )
+
+
 class _SpecFields(_Strict):
     """Base of :class:`ModelParameters`: the fields are generated from ``studio.spec``."""
 
@@ -289,7 +352,9 @@ _ERROR_MEANING = {
     403: "a cross-site write refused",
     404: "an unknown recording, grasp or session (``valid`` lists a few known ones)",
     408: "the request body did not arrive in time",
-    409: "a conflict: a saved session of that name, of another owner or another dataset",
+    409: "a conflict: a saved session of that name, of another owner or another dataset; a "
+    "recording name taken, a recording whose content is in the dataset already, a dataset "
+    "folder that cannot be written",
     413: "the request body or an uploaded file is over the upload limit",
     422: "a request field is invalid (the message names it)",
     503: "the server is busy (see Retry-After) or stopping; the work was not done",

@@ -59,8 +59,9 @@ class Events:
     """Publish/subscribe hook: listeners (a log, a front end) hear what changed.
 
     Listeners are called synchronously with ``(event, payload)``; events are
-    ``recording_added``, ``recording_deleted``, ``model_fitted``, ``library_imported`` and
-    ``replayed``. A failing listener never breaks the request that published the event.
+    ``recording_added``, ``recording_changed``, ``recording_deleted``, ``model_fitted``,
+    ``library_imported`` and ``replayed``. A failing listener never breaks the request that
+    published the event.
     """
 
     def __init__(self) -> None:
