@@ -344,3 +344,74 @@ def test_kill_9_mid_commit_is_completed_at_start_up(tmp_path, folders):
     assert done == [f"completed batch {staging.name}: moved {20 - len(moved)} file(s) into {data}"]
     assert sorted(p.name for p in visible_files(data)) == sorted(before + names)
     assert leftovers(data) == []
+
+
+EDIT_SCRIPT = """
+import os, sys, time
+from pathlib import Path
+from studio.dataset_store import DatasetStore
+from studio.recordings import edits, staging
+folder, rec_id, new_id, point = Path(sys.argv[1]), sys.argv[2], sys.argv[3], sys.argv[4]
+real_write, real_replace = edits.write_recording, os.replace
+def stop(what):
+    print(what, flush=True)
+    time.sleep(60)  # killed here
+def write(path, rec):
+    real_write(path, rec)
+    if point == "staged":
+        stop("staged")
+def replace(src, dst):
+    real_replace(src, dst)
+    if point == "moved" and Path(dst) == folder / f"{new_id}.mcap":
+        stop("moved")
+edits.write_recording = write
+staging.os.replace = replace
+store = DatasetStore(folder, warm=False)
+store.edit(rec_id, new_id, label="relabelled")
+print("done", flush=True)
+"""
+
+
+@pytest.mark.parametrize("point", ["staged", "moved"])
+def test_kill_9_mid_relabel_and_rename_keeps_one_whole_recording(tmp_path, folders, point):
+    """A process killed while it relabels and renames a recording: before the commit point
+    (the new file written in staging) the old recording stays; after it (the new file moved
+    in, the old one not yet removed) readers see the old one only, and the start-up clean-up
+    finishes the change. Never both, never neither, never part of one."""
+    from studio.recordings.mcap_io import read_recording
+
+    data, _ = folders
+    old_id = sorted(p.stem for p in data.glob("*.mcap"))[0]
+    old_bytes = (data / f"{old_id}.mcap").read_bytes()
+    others = sorted(p.name for p in data.glob("*.mcap") if p.stem != old_id)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", EDIT_SCRIPT, str(data), old_id, "renamed", point],
+        stdout=subprocess.PIPE,
+        cwd=REPO,
+    )
+    assert proc.stdout is not None
+    assert proc.stdout.readline() == f"{point}\n".encode()
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=30)
+    seen = [p.name for p in visible_files(data)]
+    assert seen == sorted([*others, f"{old_id}.mcap"])  # the old recording, whole, only
+    assert (data / f"{old_id}.mcap").read_bytes() == old_bytes
+    clean_leftovers(data)
+    assert leftovers(data) == []
+    names = sorted(p.name for p in data.glob("*.mcap"))
+    if point == "staged":  # not committed: as if it never started
+        assert names == sorted([*others, f"{old_id}.mcap"])
+        assert (data / f"{old_id}.mcap").read_bytes() == old_bytes
+    else:  # committed: finished at start-up
+        assert names == sorted([*others, "renamed.mcap"])
+        new = read_recording(data / "renamed.mcap")
+        old = read_recording_bytes(old_bytes, tmp_path)
+        assert new.label == "relabelled" and new.content_hash == old.content_hash
+
+
+def read_recording_bytes(raw: bytes, tmp_path: Path):
+    from studio.recordings.mcap_io import read_recording
+
+    path = tmp_path / "old.mcap"
+    path.write_bytes(raw)
+    return read_recording(path)
