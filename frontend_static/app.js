@@ -6,6 +6,7 @@ import { CONTROL_HELP, METHOD_NAMES, naturalSort, plain } from "./help.js";
 import { afterPaint, BORDER, PlotGrid, ReplayTimeline } from "./plots.js";
 import { makeSource, Player, ViewerSocket } from "./player.js";
 import { initClassify, initReplay, initSessions, initUpload } from "./panels.js";
+import { initRecordingEdits } from "./dataset_edits.js";
 
 const $ = (id) => document.getElementById(id);
 
@@ -226,6 +227,19 @@ function selectionNote() {
       + ". Moving the sliders never changes the library.";
   add.dataset.demonstrations = String(n);
 }
+
+/**
+ * Select a recording as a user would (its grasp with it) and refit; "" (or a recording that is
+ * gone): all demonstrations of `grasp`, else of the grasp selected now, else the first.
+ */
+ctx.selectRecording = (id, grasp) => {
+  const info = id ? ctx.recordings.get(id) : null;
+  const keep = ctx.labels.includes(grasp) ? grasp : ctx.labels.includes($("grasp").value) ? $("grasp").value : ctx.labels[0];
+  $("grasp").value = info ? info.label : keep || "";
+  fillRecordings();
+  $("recording").value = info ? id : "";
+  $("recording").dispatchEvent(new Event("change"));
+};
 
 ctx.refreshRecordings = async () => {
   const data = await api("/api/recordings");
@@ -1207,6 +1221,7 @@ async function main() {
   initClassify(ctx);
   initReplay(ctx);
   initUpload(ctx);
+  initRecordingEdits(ctx);
   initSessions(ctx);
   ctx.startNote = "";
   if (claim.copiedFrom) {

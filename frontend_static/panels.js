@@ -4,6 +4,7 @@ import { api, esc, fillSelect, setStatus, showError, withBusy } from "./api.js";
 import { FINGER_COLOR, FINGERS } from "./plots.js";
 import { makeSource } from "./player.js";
 import { CONTROL_HELP, FEATURE_NAMES, mergeText, NORM_NAMES } from "./help.js";
+import { askUploadLabels } from "./dataset_edits.js";
 
 const $ = (id) => document.getElementById(id);
 
@@ -292,6 +293,18 @@ function kindOf(name, format) {
   return "csv";
 }
 
+/**
+ * The label and subject of the files that carry none (CSV: a table of numbers), asked in a
+ * dialog unless the panel's Label gives one for all: a Map File -> {label, subject, n}, or
+ * null when the user cancels.
+ */
+async function nameUnlabelled(files, format, given) {
+  const unlabelled = files.filter((f) => kindOf(f.name, format) === "csv");
+  if (!unlabelled.length || given.label) return new Map();
+  const answers = await askUploadLabels(unlabelled, given);
+  return answers && new Map(unlabelled.map((f, i) => [f, answers[i]]));
+}
+
 export function initUpload(ctx) {
   const cfg = ctx.config;
   fillSelect($("upload-format"), formatOptions(cfg));
@@ -303,6 +316,12 @@ export function initUpload(ctx) {
     const files = [...$("upload-file").files];
     if (!files.length) {
       setStatus("Choose one or more recording files to upload", "error");
+      return;
+    }
+    const given = { label: $("upload-label").value.trim(), subject: $("upload-subject").value.trim() };
+    const named = await nameUnlabelled(files, $("upload-format").value, given);
+    if (!named) {
+      setStatus("Upload cancelled: nothing was added", "info");
       return;
     }
     const rows = [];
@@ -323,10 +342,12 @@ export function initUpload(ctx) {
       form.append("format", format);
       // only the options the file's format takes (an MCAP carries its own label and subject)
       if (kind !== "mcap" && $("upload-map").value) form.append("sensor_map", $("upload-map").value);
-      const label = $("upload-label").value.trim();
-      const subject = $("upload-subject").value.trim();
+      const asked = named.get(f) || {};
+      const label = asked.label || given.label;
+      const subject = asked.subject || given.subject;
       if (kind === "csv" && label) form.append("label", label);
       if (kind !== "mcap" && subject) form.append("subject", subject);
+      if (kind === "csv" && asked.n !== null && asked.n !== undefined) form.append("demo_index", String(asked.n));
       try {
         const res = await api("/api/recordings", { form });
         for (const r of res.added) {

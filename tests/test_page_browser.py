@@ -238,6 +238,7 @@ def test_upload_from_the_page_adds_a_recording_and_reports_a_bad_file(page, serv
     stored = sorted(p.name for p in server.app.state.studio.store.folder.glob("*.mcap"))
 
     open_tab(page, "upload")
+    page.fill("#upload-label", "pinch")  # a label for all files: the page asks nothing
     page.set_input_files("#upload-file", str(bad))
     page.locator("#upload-run").click()
     page.wait_for_function("document.querySelector('#status').classList.contains('error')")
