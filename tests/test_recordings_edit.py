@@ -270,3 +270,27 @@ def test_edits_follow_the_access_policy(data_dir, tmp_path):
         assert c.post(restore, headers=evil).status_code == 403
         assert c.post(restore, headers={"origin": "http://127.0.0.1"}).status_code == 200
         assert listing(work) == before
+
+
+# ---------------------------------------------------------------- the staging manifest
+def test_a_manifest_removes_only_plain_names_of_the_dataset(tmp_path):
+    """A manifest naming a path or a hidden file in ``remove`` is not a commit: nothing
+    outside the batch's plain names is ever deleted."""
+    import json
+
+    from studio.recordings.staging import MANIFEST, clean_leftovers, new_staging
+
+    outside = tmp_path / "keep.txt"
+    outside.write_text("mine")
+    data = tmp_path / "data"
+    data.mkdir()
+    (data / ".hidden.mcap").write_text("x")
+    for remove in (["../keep.txt"], [".hidden.mcap"], ["a.mcap"]):
+        place = new_staging(data)
+        (place / "out" / "a.mcap").write_text("new")
+        (place / MANIFEST).write_text(json.dumps({"files": ["a.mcap"], "remove": remove}))
+        assert "not committed" in clean_leftovers(data)[0]
+    assert outside.read_text() == "mine" and (data / ".hidden.mcap").exists()
+    assert not (data / "a.mcap").exists()
+    with pytest.raises(ValueError, match="remove"):
+        staging.commit_batch(new_staging(data), data, ["a.mcap"], remove=["a.mcap"])

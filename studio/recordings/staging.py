@@ -26,6 +26,7 @@ import shutil
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TypeGuard
 
 from studio.atomic import atomic_write_text
 from studio.errors import FormatError
@@ -102,16 +103,19 @@ def _manifest(staging: Path) -> dict | None:
         doc = json.loads((staging / MANIFEST).read_text())
     except (OSError, ValueError):
         return None
-    files = doc.get("files") if isinstance(doc, dict) else None
-    remove = doc.get("remove", []) if isinstance(doc, dict) else None
-    for names in (files, remove):
-        if not (isinstance(names, list) and all(isinstance(f, str) for f in names)):
-            return None
-        if not all(_plain(f) for f in names):
-            return None  # only plain file names: a manifest never touches files elsewhere
+    if not isinstance(doc, dict):
+        return None
+    files, remove = doc.get("files"), doc.get("remove", [])
+    if not (_plain_names(files) and _plain_names(remove)):
+        return None  # only plain file names: a manifest never touches files elsewhere
     if set(files) & set(remove):
         return None
     return {**doc, "remove": remove}
+
+
+def _plain_names(names: object) -> TypeGuard[list[str]]:
+    """Whether ``names`` is a list of plain file names."""
+    return isinstance(names, list) and all(isinstance(f, str) and _plain(f) for f in names)
 
 
 def pending_names(folder: str | Path) -> set[str]:
