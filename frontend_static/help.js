@@ -95,4 +95,5 @@ export const CONTROL_HELP = {
   "upload-ask-all-subject": "One subject for every file below",
   "upload-ask-rule": "Read the label and subject from each file's name: {label}, {subject} and {n} (the demonstration's number) stand for the parts, e.g. {label}_{subject}_{n} reads cylinder_anna_3.csv",
   "toast-undo": "Put the deleted recording back, exactly as it was",
+  "toast-close": "Hide this message (the recording stays deleted)",
 };
