@@ -294,3 +294,44 @@ def test_a_manifest_removes_only_plain_names_of_the_dataset(tmp_path):
     assert not (data / "a.mcap").exists()
     with pytest.raises(ValueError, match="remove"):
         staging.commit_batch(new_staging(data), data, ["a.mcap"], remove=["a.mcap"])
+
+
+# ---------------------------------------------------------------- upload: labels from names
+def cyberglove_csv(n: int = 40) -> str:
+    from studio.gloves.library import load_glove_map
+
+    names = load_glove_map("cyberglove18").sensor_names
+    vals = np.linspace(60.0, 180.0, n)[:, None] + np.arange(len(names))[None]
+    lines = [",".join(("time", *names))]
+    lines += [",".join([f"{k * 0.01:.2f}", *(f"{v:.1f}" for v in r)]) for k, r in enumerate(vals)]
+    return "\n".join(lines) + "\n"
+
+
+def test_an_upload_reads_label_and_subject_from_the_file_name_by_a_rule(client):
+    def upload(name: str, n: int = 40, **fields):
+        form = {"sensor_map": "cyberglove18", **fields}
+        files = {"file": (name, cyberglove_csv(n))}  # another n: another motion
+        return client.post("/api/recordings", files=files, data=form)
+
+    r = upload("power grip_anna_3.csv", name_rule="{label}_{subject}_{n}")
+    assert r.status_code == 201, r.text
+    (added,) = r.json()["added"]
+    assert (added["label"], added["subject"], added["demo_index"]) == ("power grip", "anna", 3)
+    assert added["id"] == "power_grip__anna__03"
+    r = upload("grip-bob.csv", 41, name_rule="{label}-{subject}", subject="carol")  # fields first
+    assert (r.json()["added"][0]["label"], r.json()["added"][0]["subject"]) == ("grip", "carol")
+    before = listing(client.data_dir)
+    msg = error_of(upload("justaname.csv", name_rule="{label}_{subject}_{n}"), 400)
+    assert "justaname.csv" in msg and "does not follow" in msg
+    msg = error_of(upload("a_b.csv", name_rule="{grasp}_{subject}"), 400)
+    assert "unknown part {grasp}" in msg and "'{label}'" in msg
+    assert "twice" in error_of(upload("a_b.csv", name_rule="{label}_{label}"), 400)
+    assert "neither" in error_of(upload("a_3.csv", name_rule="a_{n}"), 400)
+    mcap = (client.data_dir / f"{REC}.mcap").read_bytes()
+    r = client.post(
+        "/api/recordings",
+        files={"file": ("x_y.mcap", mcap)},
+        data={"name_rule": "{label}_{subject}"},
+    )
+    assert "for CSV files" in error_of(r, 400)
+    assert listing(client.data_dir) == before

@@ -32,6 +32,7 @@ from studio.recordings.importers import detect_format, import_path
 from studio.recordings.limits import ReadLimits
 from studio.recordings.mat_guard import variable_names
 from studio.recordings.mcap_io import write_recording
+from studio.recordings.name_rule import parse_rule
 from studio.recordings.recording import Recording
 from studio.recordings.staging import FILES_DIR, commit_batch
 from studio.server.errors import UploadError
@@ -39,6 +40,8 @@ from studio.server.state import DatasetStore
 from studio.server.uploads import copy_upload, upload_name, workspace
 
 UPLOAD_FORMATS = ("auto", "mcap", "csv", "ninapro")
+MAX_RULE_NAME = 200
+"""Longest file name a name_rule reads [characters] (bounds the rule's matching work)."""
 
 
 @dataclass
@@ -51,6 +54,7 @@ class ImportRequest:
     map_file: UploadFile | None = None
     options: dict[str, Any] = field(default_factory=dict)
     allow_duplicates: bool = False
+    name_rule: str | None = None
 
 
 @dataclass
@@ -113,11 +117,44 @@ def _read(req: ImportRequest, work: Path, limit: int) -> list[Recording]:
         sensor_map = load_glove_map(map_path)
     elif req.sensor_map:
         sensor_map = load_shipped_glove_map(req.sensor_map)  # a name, never a server path
+    options = dict(req.options)
+    if req.name_rule:
+        options = {**_from_name(req, fmt), **options}  # the form's own fields come first
     limits = ReadLimits.for_upload(limit)
-    recs = import_path(path, fmt, sensor_map, None, limits=limits, **req.options)
+    recs = import_path(path, fmt, sensor_map, None, limits=limits, **options)
     if not recs:
         raise UploadError(f"{path.name}: holds no recordings")
     return [r.replace(source=_scrub(r.source, work)) for r in recs]
+
+
+def _from_name(req: ImportRequest, fmt: str) -> dict[str, Any]:
+    """The label, subject and demo index that ``req.name_rule`` reads from the uploaded
+    file's name (CSV only: the other formats carry their own).
+
+    Raises:
+        UploadError: not a CSV file, or a name that does not follow the rule.
+        ParameterError: a malformed rule.
+    """
+    rule = parse_rule(str(req.name_rule))
+    raw = (req.file.filename or "").replace("\\", "/").rsplit("/", 1)[-1]
+    shown = upload_name(req.file)
+    if fmt != "csv":
+        raise UploadError(
+            f"{shown}: name_rule is for CSV files (which carry no label); this file is {fmt}"
+        )
+    if len(raw) > MAX_RULE_NAME:
+        raise UploadError(
+            f"{shown}: the file name has {len(raw)} characters; a name_rule reads at most "
+            f"{MAX_RULE_NAME}"
+        )
+    got = rule.read(raw)
+    if got is None:
+        raise UploadError(
+            f"{shown}: the file name does not follow name_rule {rule.text!r} (e.g. "
+            "{label}_{subject}_{n} reads cylinder_anna_3.csv); give label and subject instead"
+        )
+    keys = {"label": "label", "subject": "subject", "n": "demo_index"}
+    return {keys[k]: v for k, v in got.items()}
 
 
 def import_upload(store: DatasetStore, req: ImportRequest, limit: int) -> UploadOutcome:
@@ -134,7 +171,8 @@ def import_upload(store: DatasetStore, req: ImportRequest, limit: int) -> Upload
             name = upload_name(req.file, "upload")
             raise UploadError(
                 f"{name}: {len(unlabelled)} of {len(recs)} recording(s) carry no grasp label; "
-                "give one with the form field 'label' (CSV) or 'label_names' (NinaPro)"
+                "give one with the form field 'label' or 'name_rule' (CSV) or 'label_names' "
+                "(NinaPro)"
             )
         for rec in recs:  # kinematics problems surface before anything is stored
             normalised_demo(rec, store.kinematics, DEFAULT_STEPS)

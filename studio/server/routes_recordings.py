@@ -135,6 +135,15 @@ def upload_recording(
         bool,
         Form(description="add recordings whose content is already in the dataset as copies"),
     ] = False,
+    name_rule: Annotated[
+        str | None,
+        Form(
+            max_length=120,
+            description="read label, subject and demo index from the file name (CSV), e.g. "
+            "{label}_{subject}_{n} reads cylinder_anna_3.csv; label, subject and demo_index "
+            "given as fields come first",
+        ),
+    ] = None,
 ) -> UploadResult:
     """Import the file into a staging folder, validate it all, then add it to the dataset.
 
@@ -163,6 +172,7 @@ def upload_recording(
             delimiter=delimiter,
         ),
         allow_duplicates=allow_duplicates,
+        name_rule=name_rule,
     )
     outcome = import_upload(state.store, req, state.max_upload_bytes)
     rows = [info(name[: -len(".mcap")], rec) for name, rec in outcome.added.items()]
