@@ -652,13 +652,15 @@ function cacheRecording(id, rec) {
 
 /**
  * After the recordings list was reloaded: forget the fetched recordings that are gone or
- * changed (a delete and re-upload under the same id changes their sample count or duration),
+ * changed (a delete and re-upload under the same id changes their sample count or duration; a
+ * relabel their label),
  * and reload the player's recording if it was one of them.
  */
 function dropStaleRecordings() {
   const stale = (id, rec) => {
     const info = ctx.recordings.get(id);
-    return !info || info.samples !== rec.samples || Math.abs(info.duration - rec.duration) > 1e-9;
+    return !info || info.samples !== rec.samples || Math.abs(info.duration - rec.duration) > 1e-9
+      || (rec.label !== undefined && info.label !== rec.label); // relabelled: the player names it anew
   };
   for (const [id, rec] of [...recordingCache]) if (stale(id, rec)) recordingCache.delete(id);
   const cur = ctx.player && ctx.player.sources.recording;
@@ -699,7 +701,7 @@ async function loadRecordingSource() {
       tOf: (x) => ((x - 1) / (n - 1)) * span,
     });
     src.id = id;
-    src.info = { samples: rec.samples, duration: rec.duration };
+    src.info = { samples: rec.samples, duration: rec.duration, label: rec.label };
     ctx.player.setSource("recording", src);
   } catch (exc) {
     ctx.player.setSource("recording", null, "could not load the recording");

@@ -334,4 +334,8 @@ def test_an_upload_reads_label_and_subject_from_the_file_name_by_a_rule(client):
         data={"name_rule": "{label}_{subject}"},
     )
     assert "for CSV files" in error_of(r, 400)
+    msg = error_of(upload("grip.csv", 42, label="two\tparts"), 400)
+    assert "control character" in msg  # the upload takes labels as a relabel does
     assert listing(client.data_dir) == before
+    r = upload("grip.csv", 42, label="  pinch ", subject=" dan")
+    assert (r.json()["added"][0]["label"], r.json()["added"][0]["subject"]) == ("pinch", "dan")

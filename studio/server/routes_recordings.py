@@ -18,6 +18,7 @@ from starlette.datastructures import UploadFile as StarletteUpload
 
 from studio.errors import ParameterError
 from studio.hand.joints import FINGERS, JOINT_NAMES
+from studio.recordings.edits import check_label
 from studio.recordings.recording import Recording
 from studio.server.deps import Session, State
 from studio.server.ingest import ImportRequest, import_upload
@@ -154,6 +155,10 @@ def upload_recording(
     """
     if not isinstance(map_file, StarletteUpload):
         map_file = None  # an empty form field, not a file
+    # stripped, no control characters, as a relabel takes them (an empty label is refused
+    # once the file is read: the file itself may carry one)
+    label = check_label(label, "label") if label and label.strip() else None
+    subject = check_label(subject, "subject") if subject and subject.strip() else None
     if map_file is not None and sensor_map:
         raise ParameterError(
             "give sensor_map (a shipped name) or map_file (a JSON upload), not both"
