@@ -156,8 +156,11 @@ def trash_recording(folder: Path, rec_id: str, label: str) -> TrashEntry:
     except BaseException:
         shutil.rmtree(place, ignore_errors=True)
         raise
-    fsync_dir(folder)
-    _purge(folder / TRASH_DIR)
+    try:
+        fsync_dir(folder)
+        _purge(folder / TRASH_DIR)
+    except OSError:  # the file is in the trash already: the delete is done, tidying is not
+        pass
     return entry
 
 
