@@ -184,7 +184,10 @@ def restore_recording(folder: Path, entry: TrashEntry) -> Path:
     folder = Path(folder)
     dest = folder / f"{entry.rec_id}.mcap"
     os.replace(entry.path(folder), dest)
-    fsync_dir(folder)
+    try:
+        fsync_dir(folder)
+    except OSError:  # the file is back already: the restore is done
+        pass
     shutil.rmtree(folder / TRASH_DIR / entry.token, ignore_errors=True)
     return dest
 
