@@ -6,6 +6,7 @@ import { CONTROL_HELP, METHOD_NAMES, naturalSort, plain } from "./help.js";
 import { afterPaint, BORDER, PlotGrid, ReplayTimeline } from "./plots.js";
 import { makeSource, Player, ViewerSocket } from "./player.js";
 import { initClassify, initReplay, initSessions, initUpload } from "./panels.js";
+import { initRecordingEdits } from "./dataset_edits.js";
 
 const $ = (id) => document.getElementById(id);
 
@@ -226,6 +227,19 @@ function selectionNote() {
       + ". Moving the sliders never changes the library.";
   add.dataset.demonstrations = String(n);
 }
+
+/**
+ * Select a recording as a user would (its grasp with it) and refit; "" (or a recording that is
+ * gone): all demonstrations of `grasp`, else of the grasp selected now, else the first.
+ */
+ctx.selectRecording = (id, grasp) => {
+  const info = id ? ctx.recordings.get(id) : null;
+  const keep = ctx.labels.includes(grasp) ? grasp : ctx.labels.includes($("grasp").value) ? $("grasp").value : ctx.labels[0];
+  $("grasp").value = info ? info.label : keep || "";
+  fillRecordings();
+  $("recording").value = info ? id : "";
+  $("recording").dispatchEvent(new Event("change"));
+};
 
 ctx.refreshRecordings = async () => {
   const data = await api("/api/recordings");
@@ -638,13 +652,15 @@ function cacheRecording(id, rec) {
 
 /**
  * After the recordings list was reloaded: forget the fetched recordings that are gone or
- * changed (a delete and re-upload under the same id changes their sample count or duration),
+ * changed (a delete and re-upload under the same id changes their sample count or duration; a
+ * relabel their label),
  * and reload the player's recording if it was one of them.
  */
 function dropStaleRecordings() {
   const stale = (id, rec) => {
     const info = ctx.recordings.get(id);
-    return !info || info.samples !== rec.samples || Math.abs(info.duration - rec.duration) > 1e-9;
+    return !info || info.samples !== rec.samples || Math.abs(info.duration - rec.duration) > 1e-9
+      || (rec.label !== undefined && info.label !== rec.label); // relabelled: the player names it anew
   };
   for (const [id, rec] of [...recordingCache]) if (stale(id, rec)) recordingCache.delete(id);
   const cur = ctx.player && ctx.player.sources.recording;
@@ -685,7 +701,7 @@ async function loadRecordingSource() {
       tOf: (x) => ((x - 1) / (n - 1)) * span,
     });
     src.id = id;
-    src.info = { samples: rec.samples, duration: rec.duration };
+    src.info = { samples: rec.samples, duration: rec.duration, label: rec.label };
     ctx.player.setSource("recording", src);
   } catch (exc) {
     ctx.player.setSource("recording", null, "could not load the recording");
@@ -1207,6 +1223,7 @@ async function main() {
   initClassify(ctx);
   initReplay(ctx);
   initUpload(ctx);
+  initRecordingEdits(ctx);
   initSessions(ctx);
   ctx.startNote = "";
   if (claim.copiedFrom) {
