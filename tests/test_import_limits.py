@@ -7,10 +7,11 @@ a batch moved file by file would show part of itself.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
-import time
+import tracemalloc
 
 import numpy as np
 import pytest
@@ -44,6 +45,20 @@ from studio.recordings.staging import (
     pending_names,
 )
 
+
+@contextlib.contextmanager
+def allocation_peak():
+    """Python's peak allocation [bytes] inside the block (tracemalloc): a refusal that reads
+    only a header stays far below what the file claims to inflate to, on any machine."""
+    tracemalloc.start()
+    peaks: list[int] = []
+    try:
+        yield lambda: peaks[0]
+    finally:
+        peaks.append(tracemalloc.get_traced_memory()[1])
+        tracemalloc.stop()
+
+
 # ------------------------------------------------------------------ MCAP
 
 
@@ -51,28 +66,28 @@ def test_zstd_bomb_is_refused_before_it_is_inflated(tmp_path):
     path = tmp_path / "bomb.mcap"
     path.write_bytes(zstd_bomb(GIB))
     assert path.stat().st_size < 64 * 1024
-    start = time.perf_counter()
-    with pytest.raises(LimitError, match=r"bomb\.mcap: its chunks decompress to 1073741824 bytes"):
-        read_recording(path)
-    assert time.perf_counter() - start < 0.2
+    with allocation_peak() as peak:
+        with pytest.raises(LimitError, match=r"bomb\.mcap: its chunks decompress to 1073741824"):
+            read_recording(path)
+    assert peak() < 16 * MIB  # refused before inflating
 
 
 def test_a_chunk_that_lies_about_its_size_is_cut_off(tmp_path):
     path = tmp_path / "liar.mcap"
     path.write_bytes(zstd_bomb(64 * MIB, declared=1000))
-    start = time.perf_counter()
-    with pytest.raises(FormatError, match=r"liar\.mcap: a chunk declares 1000 bytes"):
-        read_recording(path)
-    assert time.perf_counter() - start < 0.2
+    with allocation_peak() as peak:
+        with pytest.raises(FormatError, match=r"liar\.mcap: a chunk declares 1000 bytes"):
+            read_recording(path)
+    assert peak() < 16 * MIB  # refused before inflating
 
 
 def test_lz4_bomb_within_the_limit_is_refused_without_a_record_loop(tmp_path):
     path = tmp_path / "lz4.mcap"
     path.write_bytes(lz4_bomb(256 * MIB))
-    start = time.perf_counter()
-    with pytest.raises(FormatError, match=r"lz4\.mcap: a chunk holds a record of kind 0x00"):
-        read_recording(path)
-    assert time.perf_counter() - start < 3.0  # inflating 256 MiB, then one record
+    with allocation_peak() as peak:
+        with pytest.raises(FormatError, match=r"lz4\.mcap: a chunk holds a record of kind 0x00"):
+            read_recording(path)
+    assert peak() < 2.2 * 256 * MIB  # the inflated chunk and one copy, nothing per record
 
 
 def test_samples_limit_names_the_file_and_is_raised_by_the_option(tmp_path, make_recording):
@@ -111,20 +126,20 @@ def test_server_limits_follow_the_upload_limit():
 def test_mat_huge_dimensions_in_a_lying_header_are_refused(tmp_path):
     path = tmp_path / "dims.mat"
     path.write_bytes(mat_with_dims(10**9))
-    start = time.perf_counter()
-    with pytest.raises(LimitError, match=r"dims\.mat: variable 'glove' \(1000000000, 22\)"):
-        import_ninapro(path)
-    assert time.perf_counter() - start < 0.5
+    with allocation_peak() as peak:
+        with pytest.raises(LimitError, match=r"dims\.mat: variable 'glove' \(1000000000, 22\)"):
+            import_ninapro(path)
+    assert peak() < 16 * MIB  # refused before inflating
 
 
 def test_mat_compressed_bomb_is_refused_from_its_header(tmp_path):
     path = tmp_path / "bomb.mat"
     path.write_bytes(mat_zlib_bomb(256 * MIB))
     assert path.stat().st_size < 2 * MIB
-    start = time.perf_counter()
-    with pytest.raises(LimitError, match=r"bomb\.mat: variable 'x' \(1, 268435456\)"):
-        check_mat(path, ReadLimits())
-    assert time.perf_counter() - start < 0.5
+    with allocation_peak() as peak:
+        with pytest.raises(LimitError, match=r"bomb\.mat: variable 'x' \(1, 268435456\)"):
+            check_mat(path, ReadLimits())
+    assert peak() < 16 * MIB  # refused before inflating
 
 
 def test_mat_cell_array_is_bounded_by_what_it_inflates_to(tmp_path):
@@ -170,28 +185,52 @@ def _map_file(tmp_path, data: bytes):
     return path
 
 
-def test_deep_sensor_map_is_refused_quickly(tmp_path):
+def test_deep_sensor_map_is_refused_before_parsing(tmp_path, monkeypatch):
+    import studio.gloves.sensor_map as sensor_map_module
+
+    def no_parse(*args, **kwargs):
+        raise AssertionError("a too deep map reached the JSON parser")
+
     path = _map_file(tmp_path, deep_json(50_000))
-    start = time.perf_counter()
+    monkeypatch.setattr(sensor_map_module.json, "loads", no_parse)
     with pytest.raises(
         SensorMapError, match=f"nested 50002 levels deep, over the limit of {MAX_DEPTH}"
     ):
         SensorMap.from_file(path)
-    assert time.perf_counter() - start < 0.5
+    monkeypatch.undo()
     SensorMap.from_file(_map_file(tmp_path, deep_json(3)))  # a little nesting is fine
 
 
-def test_huge_and_wide_sensor_maps_are_refused_quickly(tmp_path):
-    start = time.perf_counter()
+def test_huge_and_wide_sensor_maps_are_refused_before_parsing(tmp_path, monkeypatch):
+    """The size and channel-count limits act before the work they bound: an over-size file
+    never reaches the JSON parser and an over-wide map builds no channel."""
+    import studio.gloves.sensor_map as sensor_map_module
+
+    parsed: list[int] = []
+    built: list[int] = []
+    real_loads, real_channel = json.loads, sensor_map_module.Channel
+
+    def counting_loads(text, **kwargs):
+        parsed.append(len(text))
+        return real_loads(text, **kwargs)
+
+    def counting_channel(*args, **kwargs):
+        built.append(1)
+        return real_channel(*args, **kwargs)
+
+    monkeypatch.setattr(sensor_map_module.json, "loads", counting_loads)
+    monkeypatch.setattr(sensor_map_module, "Channel", counting_channel)
     with pytest.raises(SensorMapError, match=f"over the limit of {MAX_MAP_BYTES} bytes"):
         SensorMap.from_file(_map_file(tmp_path, wide_map(144_000)))
+    assert parsed == []
     with pytest.raises(SensorMapError, match=f"{MAX_CHANNELS + 1} channels, over the limit"):
         SensorMap.from_file(_map_file(tmp_path, wide_map(MAX_CHANNELS + 1)))
-    doc = json.loads(wide_map(144_000))
+    doc = real_loads(wide_map(144_000))
     with pytest.raises(SensorMapError, match="144000 channels, over the limit"):
         SensorMap.from_dict(doc)
-    assert time.perf_counter() - start < 1.0
+    assert built == []
     assert len(SensorMap.from_file(_map_file(tmp_path, wide_map(30))).channels) == 30
+    assert len(built) == 30
 
 
 def test_sensor_map_nan_and_non_utf8_are_refused(tmp_path):
