@@ -149,7 +149,7 @@ def main() -> None:
         print("\nmean rate of every candidate [%] per dataset:")
         for j, cand in enumerate(CANDIDATES):
             cells = "  ".join(f"{100 * rates[n][j]:5.1f}" for n in names)
-            print(f"  {describe(cand):28s} {cells}   mean {100 * table[:, j].mean():5.1f}")
+            print(f"  {describe(cand):36s} {cells}   mean {100 * table[:, j].mean():5.1f}")
 
 
 if __name__ == "__main__":

@@ -133,12 +133,19 @@ PARAMS: tuple[Param, ...] = (
     Param("norm", str, "l1", "norm between centre matrices, eq. (12): l1 (the paper's) or "
           "fro (Frobenius)", "recognition", options=("l1", "fro")),
     Param("classifier", str, "centres", "how a recording is ranked: centres (eq. 12, norm "
-          "to each grasp's model, the paper's), knn (k nearest demonstrations, every "
-          "coordinate standardised over the training set) or model (error of each grasp's "
-          "TS trajectory model on the time-normalised recording)", "recognition",
-          options=("centres", "knn", "model")),
+          "to each grasp's model, the paper's), knn (k nearest demonstrations, standardised "
+          "over the training set), lda (nearest grasp mean in the metric of the grasps' "
+          "shrunk pooled within-grasp covariance of the demonstrations' centres) or model "
+          "(error of each grasp's TS trajectory model on the time-normalised recording)",
+          "recognition", options=("centres", "knn", "lda", "model")),
     Param("neighbours", int, 0, "k of the knn classifier (0: chosen by leave-one-out "
           "inside the training demonstrations)", "recognition", 0, 50),
+    Param("standardise", str, "coordinate", "how knn and lda scale the centre matrices "
+          "over the training demonstrations: coordinate (each finger x cluster x "
+          "coordinate by its own standard deviation) or channel (each finger's coordinate, "
+          "a fingertip axis [m] or joint angle [rad], by its standard deviation over all "
+          "clusters, so clusters where every grasp looks alike weigh little)",
+          "recognition", options=("coordinate", "channel")),
     Param("reject", float, 0.0, "answer unknown when the nearest grasp is farther than this "
           "quantile of the library's own held-out demonstrations from theirs (0: never; "
           "0.99: farther than 99 % of them)", "recognition", 0.0, 1.0),
@@ -177,6 +184,7 @@ class ModelSpec:
     norm: str = _default("norm")
     classifier: str = _default("classifier")
     neighbours: int = _default("neighbours")
+    standardise: str = _default("standardise")
     reject: float = _default("reject")
 
     def __post_init__(self) -> None:

@@ -283,6 +283,7 @@ class Workspace:
         classifier: str | None = None,
         neighbours: int | None = None,
         reject: float | None = None,
+        standardise: str | None = None,
     ) -> list[Classification]:
         """Rank every grasp model of the library for each target.
 
@@ -293,7 +294,7 @@ class Workspace:
             norm, features: the library's when None.
             merge: merged classes (``"a,b;c,d"``, ``"paper"`` or groups of labels).
             names: names of recordings given as values (default ``recording 1``, ...).
-            classifier, neighbours: the library's when None
+            classifier, neighbours, standardise: the library's when None
                 (:mod:`studio.recognition.classifiers`).
             reject: answer ``unknown`` when the nearest grasp is farther than this quantile
                 of the library's own held-out demonstrations (0: never; the library's when
@@ -326,6 +327,7 @@ class Workspace:
             classifier=classifier,
             neighbours=neighbours,
             reject=reject,
+            standardise=standardise,
         )
         norm = norm or self.library.spec.norm
         features = features or self.library.spec.features

@@ -91,6 +91,7 @@ def run(args: argparse.Namespace) -> int:
         classifier=args.spec_classifier,
         neighbours=args.spec_neighbours,
         reject=args.spec_reject,
+        standardise=args.spec_standardise,
     )
     if args.json:
         print_json(

@@ -13,6 +13,20 @@ same recording against the same training demonstrations gets the same answer.
   more than another; a class's distance is the mean of its k smallest norms (k = 1: the
   nearest demonstration). k = 0 chooses k among :data:`K_CANDIDATES` by leave-one-out
   inside the training set (mean per-class rate; ties: the smaller k).
+- ``lda``: the nearest class mean of the (standardised) demonstrations' centre matrices
+  in the Mahalanobis metric of their pooled within-class covariance, shrunk towards a
+  multiple of the identity by the Ledoit-Wolf formula (no parameter to tune; with few
+  demonstrations and many coordinates the raw covariance is singular) -
+  :func:`lda_distances`. Directions along which one grasp's demonstrations vary a lot (a
+  wearer's offset, a timing shift) count little, directions in which they agree a lot.
+
+How ``knn`` and ``lda`` standardise (``standardise``): ``coordinate`` divides each
+coordinate (finger x cluster x fingertip axis [m] or joint angle [rad]) by its own standard
+deviation over the training demonstrations; ``channel`` divides each finger's fingertip
+axis or joint angle by its standard deviation over the training demonstrations AND all c
+clusters, so a cluster in which every grasp looks alike (the common start posture) keeps
+its small spread instead of having its noise blown up to unit variance.
+
 - ``model``: how well each grasp's TS trajectory model (``GraspPrimitive.fingertip_model_``
   and ``joint_model_``, fitted on the mean trajectory of its training demonstrations)
   reproduces the time-normalised recording: the norm of model minus recording over the N
@@ -25,10 +39,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from scipy.linalg import solve_triangular  # type: ignore[import-untyped]
 from scipy.spatial.distance import cdist
 
 from studio.errors import ParameterError, choices
 from studio.spec import PARAM_BY_NAME
+from studio.threads import fit_threads
 
 CLASSIFIERS = PARAM_BY_NAME["classifier"].options
 """``centres``: eq. (12), norm to each grasp's model; ``knn``: k nearest demonstrations;
@@ -50,19 +66,92 @@ def check_classifier(classifier: str) -> None:
         raise ParameterError(f"unknown classifier {classifier!r}; valid: {choices(CLASSIFIERS)}")
 
 
-def standardise(train: np.ndarray, test: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Both sets scaled by the training mean and standard deviation of each coordinate.
+STANDARDISE = PARAM_BY_NAME["standardise"].options
+"""``coordinate``: each coordinate by its own training spread; ``channel``: each finger's
+coordinate by its spread over the training demonstrations and all clusters."""
+
+
+def check_standardise(standardise: str) -> None:
+    """Raise ParameterError unless ``standardise`` is one of :data:`STANDARDISE`."""
+    if standardise not in STANDARDISE:
+        raise ParameterError(f"unknown standardise {standardise!r}; valid: {choices(STANDARDISE)}")
+
+
+def standardise(
+    train: np.ndarray, test: np.ndarray, how: str = "coordinate"
+) -> tuple[np.ndarray, np.ndarray]:
+    """Both sets centred by the training mean of each coordinate and scaled, flattened.
 
     Args:
-        train: (D, F) flattened training rows; test: (R, F).
+        train: (D, ...) training rows; ``channel`` needs (D, 5, c, k) centre matrices.
+        test: (R, ...) of the same trailing shape.
+        how: ``coordinate`` (each coordinate by its training standard deviation) or
+            ``channel`` (each (finger, k) by its standard deviation over the training rows
+            and the c clusters).
 
     Returns:
-        (D, F') and (R, F'): coordinates constant over the training rows dropped.
+        (D, F') and (R, F'): coordinates whose scale is at most :data:`CONSTANT_STD`
+        (constant over the training rows) dropped.
     """
-    std = train.std(axis=0)
-    keep = std > CONSTANT_STD
-    mean = train.mean(axis=0)
-    return (train[:, keep] - mean[keep]) / std[keep], (test[:, keep] - mean[keep]) / std[keep]
+    check_standardise(how)
+    if how == "channel":
+        if train.ndim != 4:
+            raise ParameterError(
+                f"standardise 'channel' needs centre matrices (D, 5, c, k), got {train.shape}"
+            )
+        scale = train.std(axis=(0, 2), keepdims=True)[0]  # (5, 1, k): values of all clusters
+        scale = np.broadcast_to(scale, train.shape[1:]).reshape(-1)
+    else:
+        scale = train.reshape(len(train), -1).std(axis=0)
+    flat_train, flat_test = train.reshape(len(train), -1), test.reshape(len(test), -1)
+    keep = scale > CONSTANT_STD
+    mean = flat_train.mean(axis=0)[keep]
+    return (flat_train[:, keep] - mean) / scale[keep], (flat_test[:, keep] - mean) / scale[keep]
+
+
+def shrunk_covariance(resid: np.ndarray) -> tuple[np.ndarray, float]:
+    """Ledoit-Wolf estimate of the covariance of centred rows ``resid`` (n, F).
+
+    ``(1 - s) S + s mu I`` with S = resid^T resid / n, mu = trace(S) / F and the shrinkage
+    s in [0, 1] of Ledoit & Wolf (2004), computed from the rows (no parameter). Rows that
+    do not vary at all give the identity.
+
+    Returns:
+        the covariance (F, F) and s.
+    """
+    n, f = resid.shape
+    cov = resid.T @ resid / n
+    mu = float(np.trace(cov)) / f
+    if mu <= CONSTANT_STD**2:
+        return np.eye(f), 1.0
+    target_gap = float(((cov - mu * np.eye(f)) ** 2).sum())
+    squares = resid**2
+    spread = float(((squares.T @ squares) / n - cov**2).sum()) / n
+    shrink = 1.0 if target_gap <= 0.0 else min(spread, target_gap) / target_gap
+    return (1.0 - shrink) * cov + shrink * mu * np.eye(f), shrink
+
+
+def lda_distances(
+    train: np.ndarray, codes: np.ndarray, n_classes: int, test: np.ndarray
+) -> np.ndarray:
+    """Mahalanobis distance of each test row to each class mean, (R, L).
+
+    The metric is the inverse of the Ledoit-Wolf-shrunk pooled within-class covariance of
+    the (standardised) training rows (D, F) with class codes (D,) in 0..L-1. A class with
+    no training row is at distance inf.
+    """
+    counts = np.bincount(codes, minlength=n_classes)
+    means = np.zeros((n_classes, train.shape[1]))
+    np.add.at(means, codes, train)
+    means /= np.maximum(counts, 1)[:, None]
+    with fit_threads():  # small matrices: one BLAS thread is faster than a pool
+        cov, _ = shrunk_covariance(train - means[codes])
+        chol = np.linalg.cholesky(cov)
+        white_test = solve_triangular(chol, test.T, lower=True).T
+        white_means = solve_triangular(chol, means.T, lower=True).T
+    dist = cdist(white_test, white_means, "euclidean")
+    dist[:, counts == 0] = np.inf
+    return dist
 
 
 def _sorted_by_class(dist: np.ndarray, codes: np.ndarray, n_classes: int) -> np.ndarray:
@@ -107,26 +196,31 @@ def class_distances(
     classifier: str,
     norm: str,
     neighbours: int = 0,
+    how: str = "coordinate",
 ) -> tuple[list[str], np.ndarray, int]:
     """Distance of each test recording to each class of the training demonstrations.
 
     Args:
-        train: training demonstrations' centre matrices, (D, 5, c, k) (any trailing shape).
+        train: training demonstrations' centre matrices, (D, 5, c, k).
         train_labels: their labels, length D.
         test: the test recordings' centre matrices, (R, 5, c, k).
-        classifier: ``knn`` (``centres`` is eq. (12), computed from the models).
-        norm: ``l1`` or ``fro``.
-        neighbours: k, or 0 to choose it by inner cross-validation.
+        classifier: ``knn`` or ``lda`` (``centres`` is eq. (12), computed from the models).
+        norm: ``l1`` or ``fro`` (``knn``; ``lda`` is Mahalanobis, a Euclidean norm).
+        neighbours: k, or 0 to choose it by inner cross-validation (``knn``).
+        how: the ``standardise`` option, ``coordinate`` or ``channel``.
 
     Returns:
-        The classes (sorted labels), distances (R, L) [standardised units], and the k used.
+        The classes (sorted labels), distances (R, L) [standardised units], and the k used
+        (0 for ``lda``).
     """
     check_classifier(classifier)
-    if classifier != "knn":
+    if classifier not in ("knn", "lda"):
         raise ParameterError(f"classifier {classifier!r} is not scored from demonstrations")
     classes = sorted(set(train_labels))
     codes = np.searchsorted(classes, np.asarray(train_labels, dtype=object).astype(str))
-    z_train, z_test = standardise(train.reshape(len(train), -1), test.reshape(len(test), -1))
+    z_train, z_test = standardise(train, test, how)
+    if classifier == "lda":
+        return classes, lda_distances(z_train, codes, len(classes), z_test), 0
     k = int(neighbours) or choose_k(z_train, codes, len(classes), norm)
     dist = cdist(z_test, z_train, METRIC[norm])
     return classes, _mean_of_k(_sorted_by_class(dist, codes, len(classes)), k), k

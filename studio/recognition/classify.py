@@ -33,6 +33,7 @@ from studio.recognition.centres import (
 )
 from studio.recognition.classifiers import (
     check_classifier,
+    check_standardise,
     class_distances,
     model_distances,
     primitive_trajectories,
@@ -200,14 +201,21 @@ def rank_norms(
 
 
 def library_calibration(
-    library: GraspLibrary, classifier: str, features: str, norm: str, neighbours: int
+    library: GraspLibrary,
+    classifier: str,
+    features: str,
+    norm: str,
+    neighbours: int,
+    standardise: str = "coordinate",
 ) -> tuple[float, np.ndarray] | None:
     """The softmax temperature of the library's distances, fitted on its own
     demonstrations each held out from its grasp (:func:`~studio.recognition.calibration.
     fit_temperature`), and those demonstrations' held-out distances to their own grasp,
     sorted (what ``reject`` compares with); None where that cannot be done (the ``model``
     classifier, pooled models, a grasp of one demonstration only, or one grasp)."""
-    found = _held_out_library_distances(library, classifier, features, norm, neighbours)
+    found = _held_out_library_distances(
+        library, classifier, features, norm, neighbours, standardise
+    )
     if found is None:
         return None
     dist, codes = found
@@ -216,7 +224,12 @@ def library_calibration(
 
 
 def _held_out_library_distances(
-    library: GraspLibrary, classifier: str, features: str, norm: str, neighbours: int
+    library: GraspLibrary,
+    classifier: str,
+    features: str,
+    norm: str,
+    neighbours: int,
+    standardise: str = "coordinate",
 ) -> tuple[np.ndarray, np.ndarray] | None:
     """Distances (D, L) of every library demonstration held out from its grasp, and the
     index of its grasp (D,); None where they cannot be computed."""
@@ -228,13 +241,13 @@ def _held_out_library_distances(
     codes = np.array([library.labels.index(c) for c in row_labels])
     if np.bincount(codes).min() < 2:
         return None
-    if classifier == "knn":
+    if classifier in ("knn", "lda"):
         dist = np.full((len(rows), len(library.labels)), np.inf)
         for i in range(len(rows)):
             keep = np.arange(len(rows)) != i
             kept = [row_labels[j] for j in np.flatnonzero(keep)]
             classes, d, _ = class_distances(
-                rows[keep], kept, rows[i : i + 1], "knn", norm, neighbours
+                rows[keep], kept, rows[i : i + 1], classifier, norm, neighbours, standardise
             )
             dist[i, [library.labels.index(c) for c in classes]] = d[0]
         return dist, codes
@@ -302,7 +315,7 @@ def demonstration_rows(
         if prim.combine == "pooled":
             raise ParameterError(
                 f"grasp {label!r} keeps one pooled fit, not its demonstrations' centres: the "
-                "knn classifier needs combine mean or nearest (refit the library)"
+                "knn and lda classifiers need combine mean or nearest (refit the library)"
             )
         v = primitive_centres(prim, features)
         known = list(prim.trained_on_) if len(prim.trained_on_) == len(v) else [""] * len(v)
@@ -320,8 +333,10 @@ def demonstration_norms(
     norm: str,
     neighbours: int,
     in_sample: bool,
+    classifier: str = "knn",
+    standardise: str = "coordinate",
 ) -> list[tuple[np.ndarray, tuple[str, ...], tuple[str, ...]]]:
-    """Per recording: knn distances over ``library.labels`` (inf: no demonstration left),
+    """Per recording: knn or lda distances over ``library.labels`` (inf: none left),
     the grasps that saw it and those left out. Held out (``in_sample`` False), the
     recording's own demonstrations leave the training set, the standardisation and the
     choice of k included, exactly as in a held-out evaluation split."""
@@ -342,7 +357,9 @@ def demonstration_norms(
         keep = np.ones(len(rows), dtype=bool)
         keep[list(own)] = False
         kept = [lab for lab, k in zip(row_labels, keep, strict=True) if k]
-        classes, dist, _ = class_distances(rows[keep], kept, V[members], "knn", norm, neighbours)
+        classes, dist, _ = class_distances(
+            rows[keep], kept, V[members], classifier, norm, neighbours, standardise
+        )
         full = np.full((len(members), len(library.labels)), np.inf)
         full[:, [library.labels.index(c) for c in classes]] = dist
         for j, i in enumerate(members):
@@ -404,6 +421,7 @@ def classify(
     classifier: str | None = None,
     neighbours: int | None = None,
     reject: float | None = None,
+    standardise: str | None = None,
 ) -> list[Ranking]:
     """Rank every grasp model of ``library`` for each recording (one vectorised batch).
 
@@ -418,7 +436,7 @@ def classify(
             recording from a pooled model).
         normalised: the recordings' normalised fingertips (R, 5, N, 3) and joint angles
             (R, N, 20), when the caller has them cached.
-        classifier, neighbours: the library spec's when None (see
+        classifier, neighbours, standardise: the library spec's when None (see
             :mod:`studio.recognition.classifiers`).
         reject: answer ``UNKNOWN`` where the best grasp is farther than this quantile of
             the library's own demonstrations, each held out, are from their grasp (the
@@ -429,7 +447,7 @@ def classify(
     reject = library.spec.reject if reject is None else float(reject)
     rankings, own = _rankings(
         recordings, library, norm, merge_groups, features, in_sample, refit, normalised,
-        classifier, neighbours,
+        classifier, neighbours, standardise,
     )  # fmt: skip
     if reject <= 0 or own is None or not len(own):
         return rankings
@@ -448,6 +466,7 @@ def _rankings(
     normalised: tuple[np.ndarray, np.ndarray] | None,
     classifier: str | None,
     neighbours: int | None,
+    standardise: str | None = None,
 ) -> tuple[list[Ranking], np.ndarray | None]:
     """:func:`classify` before rejection; also the library's held-out own-grasp distances
     (:func:`library_calibration`)."""
@@ -455,7 +474,9 @@ def _rankings(
     features = library.spec.features if features is None else features
     classifier = library.spec.classifier if classifier is None else classifier
     neighbours = library.spec.neighbours if neighbours is None else neighbours
+    standardise = library.spec.standardise if standardise is None else standardise
     check_classifier(classifier)
+    check_standardise(standardise)
     if norm not in NORMS:
         raise ParameterError(f"unknown norm {norm!r}; valid: {choices(NORMS)}")
     if features not in FEATURES:
@@ -467,14 +488,15 @@ def _rankings(
         tips, q = normalised_fingertips(recordings, library.n_steps, with_joints=True)
     else:
         tips, q = normalised
-    calibrated = library_calibration(library, classifier, features, norm, neighbours)
+    calibrated = library_calibration(library, classifier, features, norm, neighbours, standardise)
     temperature, own = calibrated if calibrated is not None else (None, None)
-    if classifier in ("knn", "model"):
-        if classifier == "knn":
+    if classifier in ("knn", "lda", "model"):
+        if classifier != "model":
             V = recording_centres(tips, q, library.model_params, features)
             scored = demonstration_norms(
-                library, recordings, V, features, norm, neighbours, in_sample
-            )
+                library, recordings, V, features, norm, neighbours, in_sample, classifier,
+                standardise,
+            )  # fmt: skip
         else:
             traj = trajectories(tips, q[:, :, FINGER_JOINT_COLUMNS].transpose(0, 2, 1, 3), features)
             scored = trajectory_norms(library, recordings, traj, features, norm, in_sample, refit)

@@ -140,6 +140,7 @@ def evaluate_recordings(
             progress=ts_progress,
             classifier=spec.classifier,
             neighbours=spec.neighbours,
+            standardise=spec.standardise,
         )
         predicted = [classes[i] for i in np.argmin(dist, axis=1)]
         calibration = calibration_summary(

@@ -28,6 +28,7 @@ from studio.primitives.primitive import FINGER_JOINT_COLUMNS, GraspPrimitive
 from studio.recognition.centres import FEATURES, centre_matrices, feature_blocks
 from studio.recognition.classifiers import (
     check_classifier,
+    check_standardise,
     class_distances,
     model_distances,
     primitive_trajectories,
@@ -53,6 +54,7 @@ class TSSplitRecogniser:
             :func:`~studio.recognition.classifiers.class_distances` on the training
             recordings' centre matrices).
         neighbours: k of ``knn`` (0: chosen inside each training set).
+        standardise: how ``knn`` and ``lda`` scale the centres (``coordinate``, ``channel``).
     """
 
     def __init__(
@@ -65,9 +67,12 @@ class TSSplitRecogniser:
         features: str = "fingertips",
         classifier: str = "centres",
         neighbours: int = 0,
+        standardise: str = "coordinate",
     ) -> None:
         check_classifier(classifier)
+        check_standardise(standardise)
         self.classifier, self.neighbours = classifier, int(neighbours)
+        self.standardise = standardise
         if features not in FEATURES:
             raise ParameterError(f"unknown features {features!r}; valid: {choices(FEATURES)}")
         if combine not in COMBINE_MODES:
@@ -127,14 +132,15 @@ class TSSplitRecogniser:
             finger_q = self.q[test][:, :, FINGER_JOINT_COLUMNS].transpose(0, 2, 1, 3)
             recs = trajectories(self.tips[test], finger_q, self.features)
             return classes, model_distances(models, recs, self.norm)
-        if self.classifier == "knn":
+        if self.classifier in ("knn", "lda"):
             classes, dist, _ = class_distances(
                 self.V[train],
                 self.labels[train].tolist(),
                 self.V[test],
-                "knn",
+                self.classifier,
                 self.norm,
                 self.neighbours,
+                self.standardise,
             )
             return classes, dist
         model_labels = sorted(set(self.labels[train].tolist()))
@@ -169,6 +175,7 @@ def ts_held_out_distances(
     progress: Callable[[int, int], None] | None = None,
     classifier: str = "centres",
     neighbours: int = 0,
+    standardise: str = "coordinate",
 ) -> tuple[list[str], np.ndarray, list[np.ndarray]]:
     """Every recording's held-out distance to every class (inf: no model of that class in
     its split): the classes (sorted labels), distances (R, L) in input order, and the test
@@ -183,8 +190,9 @@ def ts_held_out_distances(
     )
     check_disjoint(recordings, splits)  # before the costly centre matrices
     rec = TSSplitRecogniser(
-        recordings, model_params, combine, norm, n_steps, features, classifier, neighbours
-    )
+        recordings, model_params, combine, norm, n_steps, features, classifier, neighbours,
+        standardise,
+    )  # fmt: skip
     classes = sorted(set(rec.labels.tolist()))
     dist = np.full((len(recordings), len(classes)), np.inf)
     for i, (train, test) in enumerate(splits):
@@ -208,6 +216,7 @@ def ts_held_out_predictions(
     progress: Callable[[int, int], None] | None = None,
     classifier: str = "centres",
     neighbours: int = 0,
+    standardise: str = "coordinate",
 ) -> list[str]:
     """The held-out prediction of every recording, in input order (the class of the
     smallest distance of :func:`ts_held_out_distances`).
@@ -217,6 +226,6 @@ def ts_held_out_predictions(
     """
     classes, dist, _ = ts_held_out_distances(
         recordings, model_params, scheme, combine, norm, n_steps, features, k, seed,
-        progress, classifier, neighbours,
+        progress, classifier, neighbours, standardise,
     )  # fmt: skip
     return [classes[i] for i in np.argmin(dist, axis=1)]

@@ -25,23 +25,37 @@ from studio.recognition.ts_evaluation import TSSplitRecogniser
 from studio.recordings.recording import Recording
 from studio.spec import ModelSpec
 
-CANDIDATES: tuple[dict[str, Any], ...] = tuple(
-    {"classifier": clf, "combine": combine, "features": feat}
-    for clf, combine in (("centres", "mean"), ("centres", "nearest"), ("knn", "mean"))
-    for feat in ("fingertips", "joints", "both")
-) + tuple(
-    {"classifier": "model", "combine": "mean", "features": f} for f in ("fingertips", "joints")
+CANDIDATES: tuple[dict[str, Any], ...] = (
+    tuple(
+        {"classifier": clf, "combine": combine, "features": feat}
+        for clf, combine in (("centres", "mean"), ("centres", "nearest"), ("knn", "mean"))
+        for feat in ("fingertips", "joints", "both")
+    )
+    + tuple(
+        {"classifier": "model", "combine": "mean", "features": f} for f in ("fingertips", "joints")
+    )
+    + tuple(
+        {"classifier": "knn", "combine": "mean", "features": f, "standardise": "channel"}
+        for f in ("fingertips", "joints", "both")
+    )
+    + tuple(
+        {"classifier": "lda", "combine": "mean", "features": f, "standardise": how}
+        for how in ("coordinate", "channel")
+        for f in ("fingertips", "joints", "both")
+    )
 )
 """The recognition settings compared, the paper's (centres, mean, fingertips) first (it wins
-ties)."""
+ties); ``standardise`` where absent is the spec's."""
 
 INNER_FOLDS = 3
 """Inner stratified folds (fewer where the smallest grasp has fewer training recordings)."""
 
 
 def describe(candidate: dict[str, Any]) -> str:
-    """``knn/mean/joints`` for a candidate."""
-    return "/".join(str(candidate[k]) for k in ("classifier", "combine", "features"))
+    """``knn/mean/joints`` for a candidate (``lda/mean/joints/channel`` where it names how
+    the centres are standardised)."""
+    keys = ("classifier", "combine", "features", "standardise")
+    return "/".join(str(candidate[k]) for k in keys if k in candidate)
 
 
 def mean_rate(true: Sequence[str], predicted: Sequence[str]) -> float:
@@ -82,6 +96,7 @@ class CandidateScorer:
         rec = self._by_features[features]
         rec.classifier, rec.combine = candidate["classifier"], candidate["combine"]
         rec.neighbours = self.spec.neighbours
+        rec.standardise = candidate.get("standardise", self.spec.standardise)
         return rec
 
     def predict(self, candidate: dict[str, Any], train: np.ndarray, test: np.ndarray) -> list[str]:

@@ -22,6 +22,7 @@ from studio.server.schemas import (
     Norm,
     ReplayRequest,
     ReplayResponse,
+    Standardise,
     error_responses,
 )
 from studio.server.state import Job, StudioState
@@ -63,6 +64,9 @@ async def classify(
     reject: Annotated[
         float | None, Form(ge=0.0, le=1.0, description=PARAM_BY_NAME["reject"].help)
     ] = None,
+    standardise: Annotated[
+        Standardise | None, Form(description=PARAM_BY_NAME["standardise"].help)
+    ] = None,
     in_sample: Annotated[
         bool,
         Form(
@@ -91,6 +95,7 @@ async def classify(
         "classifier": classifier,
         "neighbours": neighbours,
         "reject": reject,
+        "standardise": standardise,
     }
 
     def work(job: Job) -> list[ClassifyResponse]:

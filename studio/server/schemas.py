@@ -17,10 +17,12 @@ if TYPE_CHECKING:  # the choices come from studio.spec at run time
     Norm = str
     Features = str
     Classifier = str
+    Standardise = str
 else:
     Norm = Literal[PARAM_BY_NAME["norm"].options]
     Features = Literal[PARAM_BY_NAME["features"].options]
     Classifier = Literal[PARAM_BY_NAME["classifier"].options]
+    Standardise = Literal[PARAM_BY_NAME["standardise"].options]
 
 
 class _Strict(BaseModel):
