@@ -9,7 +9,13 @@ import numpy as np
 import pytest
 
 from studio.errors import ParameterError
-from studio.recognition.classifiers import K_CANDIDATES, choose_k, class_distances, standardise
+from studio.recognition.classifiers import (
+    K_CANDIDATES,
+    choose_k,
+    class_distances,
+    shrunk_covariance,
+    standardise,
+)
 from studio.recognition.ts_evaluation import TSSplitRecogniser, ts_held_out_predictions
 from studio.recordings.dataset import load_dataset
 from studio.spec import ModelSpec
@@ -51,6 +57,83 @@ def test_standardising_makes_units_irrelevant():
     assert standardise(constant, constant[:1])[0].shape[1] == constant.shape[1] - 1
 
 
+def _alike_start(seed=0, per_class=10, c=20):
+    """Two classes of centre matrices (2D, 5, c, 1): the first c - 2 clusters are the same
+    start posture for both (spread 1e-3), only the last two tell the classes apart."""
+    rng = np.random.default_rng(seed)
+    rows = 1e-3 * rng.normal(size=(2 * per_class, 5, c, 1))
+    sign = np.repeat([-1.0, 1.0], per_class)
+    rows[:, :, -2:, 0] += sign[:, None, None] * 0.5 + 0.6 * rng.normal(size=(2 * per_class, 5, 2))
+    return rows, [c for c in "ab" for _ in range(per_class)]
+
+
+def _held_out_rate(rows, labels, classifier, how):
+    """Leave-one-out rate of ``classifier`` on rows (D, ...)."""
+    hits = []
+    for i in range(len(rows)):
+        keep = np.arange(len(rows)) != i
+        classes, dist, _ = class_distances(
+            rows[keep], [labels[j] for j in np.flatnonzero(keep)], rows[i : i + 1],
+            classifier, "l1", 1, how,
+        )  # fmt: skip
+        hits.append(classes[int(np.argmin(dist[0]))] == labels[i])
+    return float(np.mean(hits))
+
+
+def test_channel_standardising_keeps_alike_clusters_small():
+    rows, labels = _alike_start()
+    # coordinate: the start clusters' 1e-3 noise is blown up to unit variance and drowns
+    # the two informative clusters; channel: one scale per finger and coordinate
+    channel = _held_out_rate(rows, labels, "knn", "channel")
+    coordinate = _held_out_rate(rows, labels, "knn", "coordinate")
+    assert channel >= 0.9 and channel > coordinate + 0.15
+    train, _ = standardise(rows, rows[:1], "channel")
+    spread = train.reshape(len(rows), 5, -1).std(axis=0)
+    assert spread[:, :-2].max() < 0.01 < spread[:, -2:].min()
+    # a channel in other units (mm instead of m) changes nothing
+    scaled = rows.copy()
+    scaled[:, 2] *= 1000.0
+    a = class_distances(rows[1:], labels[1:], rows[:1], "knn", "fro", 1, "channel")[1]
+    b = class_distances(scaled[1:], labels[1:], scaled[:1], "knn", "fro", 1, "channel")[1]
+    np.testing.assert_allclose(a, b, rtol=1e-9)
+    with pytest.raises(ParameterError, match="unknown standardise 'z'; valid"):
+        class_distances(rows, labels, rows[:1], "knn", "l1", 1, "z")
+    with pytest.raises(ParameterError, match="needs centre matrices"):
+        standardise(rows.reshape(len(rows), -1), rows[:1].reshape(1, -1), "channel")
+
+
+def test_shrunk_covariance_is_ledoit_wolfs():
+    from sklearn.covariance import ledoit_wolf
+
+    rng = np.random.default_rng(4)
+    resid = rng.normal(size=(30, 40)) @ rng.normal(size=(40, 40))  # fewer rows than columns
+    resid -= resid.mean(axis=0)
+    cov, shrink = shrunk_covariance(resid)
+    expected, expected_shrink = ledoit_wolf(resid, assume_centered=True)
+    assert 0.0 < shrink < 1.0 and shrink == pytest.approx(expected_shrink, rel=1e-9)
+    np.testing.assert_allclose(cov, expected, rtol=1e-9, atol=1e-12)
+    np.testing.assert_array_equal(shrunk_covariance(np.zeros((5, 3)))[0], np.eye(3))
+
+
+def test_lda_discounts_what_varies_within_a_grasp():
+    """Each demonstration carries its own offset on every coordinate (a wearer's glove
+    calibration, say) far larger than the difference between the grasps: the nearest
+    demonstration is the one with the nearest offset, while lda learns that direction
+    from the within-grasp covariance and sees through it."""
+    rng = np.random.default_rng(5)
+    per_class, c = 12, 6
+    pattern = rng.normal(size=(3, 5, c, 1))
+    rows = np.concatenate([0.3 * p + 0.05 * rng.normal(size=(per_class, 5, c, 1)) for p in pattern])
+    rows += 3.0 * rng.normal(size=(len(rows), 1, 1, 1))  # one offset per demonstration
+    labels = [c for c in "abc" for _ in range(per_class)]
+    lda = _held_out_rate(rows, labels, "lda", "coordinate")
+    knn = _held_out_rate(rows, labels, "knn", "coordinate")
+    assert lda >= 0.95 and lda > knn + 0.3
+    classes, dist, k = class_distances(rows, labels, rows[:3], "lda", "l1", 0)
+    assert classes == ["a", "b", "c"] and k == 0 and dist.shape == (3, 3)
+    assert np.array_equal(dist, class_distances(rows, labels, rows[:3], "lda", "fro", 0)[1])
+
+
 def test_k_is_chosen_inside_the_training_set_and_deterministic():
     rows, labels = _blobs(seed=3)
     flat = rows.reshape(len(rows), -1)
@@ -66,18 +149,29 @@ def test_k_is_chosen_inside_the_training_set_and_deterministic():
 
 
 @pytest.mark.parametrize(
-    ("classifier", "features", "neighbours"),
-    [("knn", "fingertips", 1), ("knn", "both", 0), ("model", "both", 0), ("model", "joints", 0)],
+    ("classifier", "features", "neighbours", "how"),
+    [
+        ("knn", "fingertips", 1, "coordinate"),
+        ("knn", "both", 0, "coordinate"),
+        ("knn", "joints", 0, "channel"),
+        ("lda", "joints", 0, "channel"),
+        ("lda", "both", 0, "coordinate"),
+        ("model", "both", 0, "coordinate"),
+        ("model", "joints", 0, "coordinate"),
+    ],
 )
 def test_classify_and_held_out_evaluation_give_the_same_answer(
-    recordings, classifier, features, neighbours
+    recordings, classifier, features, neighbours, how
 ):
-    spec = ModelSpec(n_clusters=6, features=features, classifier=classifier, neighbours=neighbours)
+    spec = ModelSpec(
+        n_clusters=6, features=features, classifier=classifier, neighbours=neighbours,
+        standardise=how,
+    )  # fmt: skip
     ws = Workspace.of_recordings(recordings)
     ws.fit_all(spec)
     ids, recs = list(recordings), list(recordings.values())
     loo = TSSplitRecogniser(
-        recs, spec.model_params(), "mean", "l1", 33, features, classifier, neighbours
+        recs, spec.model_params(), "mean", "l1", 33, features, classifier, neighbours, how
     )
     picked = ids[::9]
     for rec_id, res in zip(picked, ws.classify(picked), strict=True):
@@ -91,7 +185,7 @@ def test_classify_and_held_out_evaluation_give_the_same_answer(
     assert not in_sample.held_out and in_sample.ranking.seen_in_training
     predicted = ts_held_out_predictions(
         recs, spec.model_params(), "loo", features=features, classifier=classifier,
-        neighbours=neighbours, n_steps=33,
+        neighbours=neighbours, n_steps=33, standardise=how,
     )  # fmt: skip
     assert np.mean([p == r.label for p, r in zip(predicted, recs, strict=True)]) >= 0.8
 
