@@ -11,8 +11,11 @@ commands) into a temporary folder; without ``../shared`` only the demo is measur
    combine, features; the spec's defaults otherwise) is evaluated held out on every
    dataset, on that dataset's splits.
 2. Cross-dataset protocol: for each dataset, the setting with the best mean rate over the
-   OTHER datasets is picked and reported on this one (it never looked at it). The default
-   for a dataset nobody has seen is the setting with the best mean over all of them.
+   OTHER datasets is picked and reported on this one (it never looked at it). The
+   candidate for a dataset nobody has seen is the setting with the best mean over all of
+   them; it replaces the paper's setting as the default only if picking that way beat the
+   paper's fixed setting when judged leave one dataset out (the mean of the "picked on
+   the others" rates against the paper's mean on the same folds).
 3. Within each dataset, ``studio evaluate --tune`` (nested cross-validation).
 4. HMM and DTW on the same splits. Every rate is the mean of the per-grasp rates, with a
    95 % bootstrap interval (recordings; subjects for leave one subject out) and the exact
@@ -23,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -100,6 +104,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--markdown", action="store_true", help="print the table only")
     args = parser.parse_args()
+    start = time.perf_counter()
     tmp = Path(tempfile.mkdtemp(prefix="studio-tune-"))
     sets = {"demo": (REPO / "sessions" / "demo", "loo"), **import_real(tmp)}
     data, rates = {}, {}
@@ -116,7 +121,7 @@ def main() -> None:
     names = list(sets)
     table = rates_table = np.stack([rates[n] for n in names])  # (datasets, candidates)
     overall = int(np.argmax(table.mean(axis=0)))
-    rows = []
+    rows, picked_rates = [], []
     for d, name in enumerate(names):
         recs, scheme, preds = data[name]
         true = [r.label for r in recs]
@@ -129,6 +134,7 @@ def main() -> None:
             for n, m in (("HMM", HMMClassifier()), ("DTW", DTWNearestNeighbour()))
         }
         better = max(base, key=lambda n: mean_rate(true, base[n]))
+        picked_rates.append(rates[name][pick])
         right = np.array(preds[pick]) == np.array(true)
         p = mcnemar_p(right, np.array(base[better]) == np.array(true))
         rows.append(
@@ -143,9 +149,20 @@ def main() -> None:
     )
     print("|---|---|---|---|---|---|---|---|")
     print("\n".join(rows))
-    print(f"\ndefault by the protocol (best mean over all {len(names)} datasets): "
-          f"{describe(CANDIDATES[overall])}")  # fmt: skip
+    print(f"\nbest mean over all {len(names)} datasets: {describe(CANDIDATES[overall])} "
+          f"({100 * table[:, overall].mean():.1f} %)")  # fmt: skip
+    # the protocol as a procedure, judged on data it never saw: each dataset's rate with the
+    # setting picked on the others, against the paper's fixed setting on the same folds
+    lodo, fixed = 100 * float(np.mean(picked_rates)), 100 * float(table[:, 0].mean())
+    verdict = (
+        f"the default becomes {describe(CANDIDATES[overall])}"
+        if lodo > fixed
+        else f"the default stays the paper's {describe(CANDIDATES[0])}"
+    )
+    print(f"leave-one-dataset-out estimate of picking by the protocol: {lodo:.1f} % against "
+          f"{fixed:.1f} % for the paper's fixed setting, so {verdict}")  # fmt: skip
     if not args.markdown:
+        print(f"run time {time.perf_counter() - start:.0f} s")
         print("\nmean rate of every candidate [%] per dataset:")
         for j, cand in enumerate(CANDIDATES):
             cells = "  ".join(f"{100 * rates[n][j]:5.1f}" for n in names)

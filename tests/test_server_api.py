@@ -248,6 +248,12 @@ def test_classify_a_library_recording_is_held_out_by_default(client):
     in_sample = {x["grasp"]: x["norm"] for x in seen["ranking"]}
     assert norms["cylinder"] > in_sample["cylinder"] > 0  # held out: farther from its model
     assert norms["big_ball"] == pytest.approx(in_sample["big_ball"], rel=1e-12)
+    form = {"recording_id": HELD_OUT, "classifier": "lda", "standardise": "channel"}
+    (lda,) = client.post("/api/classify", data=form).json()
+    assert lda["held_out"] is True and {x["grasp"] for x in lda["ranking"]} == set(GRASPS)
+    assert {x["grasp"]: x["norm"] for x in lda["ranking"]} != norms
+    bad = error_of(client.post("/api/classify", data={**form, "standardise": "z"}), 422)
+    assert "standardise" in bad and "channel" in bad, bad
 
 
 def test_replay_trajectory_and_contacts(client):
