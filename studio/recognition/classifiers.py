@@ -48,7 +48,8 @@ from studio.threads import fit_threads
 
 CLASSIFIERS = PARAM_BY_NAME["classifier"].options
 """``centres``: eq. (12), norm to each grasp's model; ``knn``: k nearest demonstrations;
-``model``: error of each grasp's TS trajectory model on the recording."""
+``lda``: nearest grasp mean in the shrunk within-grasp Mahalanobis metric; ``model``: error
+of each grasp's TS trajectory model on the recording."""
 
 K_CANDIDATES = (1, 3, 5, 7, 9)
 """The k that inner cross-validation chooses from (``neighbours = 0``)."""
