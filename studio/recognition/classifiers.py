@@ -7,18 +7,24 @@ demonstrations for every classifier; held-out evaluation
 same recording against the same training demonstrations gets the same answer.
 
 - ``centres``: the paper's eq. (12) (:mod:`studio.recognition.classify`; not here).
-- ``knn``: k nearest demonstrations. Every coordinate of the flattened centre matrices
-  (5 fingers x c clusters x k: fingertips [m], joint angles [rad], time) is standardised
-  by its mean and standard deviation over the training demonstrations, so no unit weighs
-  more than another; a class's distance is the mean of its k smallest norms (k = 1: the
-  nearest demonstration). k = 0 chooses k among :data:`K_CANDIDATES` by leave-one-out
-  inside the training set (mean per-class rate; ties: the smaller k).
+- ``knn``: k nearest demonstrations. The centre matrices (5 fingers x c clusters x k:
+  fingertips [m], joint angles [rad]) are standardised over the training demonstrations
+  (below), so no unit weighs more than another; a class's distance is the mean of its k
+  smallest norms (k = 1: the nearest demonstration). k = 0 chooses k among
+  :data:`K_CANDIDATES` by leave-one-out inside the training set (mean per-class rate;
+  ties: the smaller k).
 - ``lda``: the nearest class mean of the (standardised) demonstrations' centre matrices
   in the Mahalanobis metric of their pooled within-class covariance, shrunk towards a
   multiple of the identity by the Ledoit-Wolf formula (no parameter to tune; with few
   demonstrations and many coordinates the raw covariance is singular) -
   :func:`lda_distances`. Directions along which one grasp's demonstrations vary a lot (a
-  wearer's offset, a timing shift) count little, directions in which they agree a lot.
+  wearer's offset, a timing shift) count little; directions in which they agree count
+  a lot.
+- ``model``: how well each grasp's TS trajectory model (``GraspPrimitive.fingertip_model_``
+  and ``joint_model_``, fitted on the mean trajectory of its training demonstrations)
+  reproduces the time-normalised recording: the norm of model minus recording over the N
+  steps, each coordinate divided by its standard deviation over the grasps' models (how
+  much that coordinate tells grasps apart) - :func:`model_distances`.
 
 How ``knn`` and ``lda`` standardise (``standardise``): ``coordinate`` divides each
 coordinate (finger x cluster x fingertip axis [m] or joint angle [rad]) by its own standard
@@ -26,12 +32,6 @@ deviation over the training demonstrations; ``channel`` divides each finger's fi
 axis or joint angle by its standard deviation over the training demonstrations AND all c
 clusters, so a cluster in which every grasp looks alike (the common start posture) keeps
 its small spread instead of having its noise blown up to unit variance.
-
-- ``model``: how well each grasp's TS trajectory model (``GraspPrimitive.fingertip_model_``
-  and ``joint_model_``, fitted on the mean trajectory of its training demonstrations)
-  reproduces the time-normalised recording: the norm of model minus recording over the N
-  steps, each coordinate divided by its standard deviation over the grasps' models (how
-  much that coordinate tells grasps apart) - :func:`model_distances`.
 """
 
 from __future__ import annotations
