@@ -43,7 +43,8 @@ def test_cli_options_are_generated_from_the_spec(command):
     for p in PARAMS:
         action = actions[f"spec_{p.name}"]
         assert action.option_strings == [p.option]
-        assert p.help in action.help and str(p.default) in action.help
+        shown = action.help % {}  # as argparse renders it ('%%' is a '%')
+        assert p.help in shown and str(p.default) in shown
         assert (tuple(action.choices) if action.choices else ()) == p.options
     ns = parser.parse_args(
         [command, "sessions/demo", "--clusters", "7", "--method", "gk"]
@@ -62,6 +63,15 @@ def test_cli_classify_takes_the_recognition_options():
     dests = {a.dest for a in sub.choices["classify"]._actions}
     wanted = {f"spec_{p.name}" for p in PARAMS if p.group == "recognition"}
     assert wanted <= dests and not {f"spec_{p.name}" for p in PARAMS} - wanted & dests
+
+
+def test_every_command_help_formats():
+    from studio.cli.main import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for name, command in sub.choices.items():
+        assert "--" in command.format_help(), name  # a '%' in a help text raised here
 
 
 @pytest.fixture(scope="module")

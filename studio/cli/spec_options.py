@@ -10,7 +10,8 @@ from studio.spec import PARAMS, ModelSpec, Param
 
 def _help(p: Param) -> str:
     where = f"; {p.only_for} only" if p.only_for else ""
-    return f"{p.help} ({p.range_text()}{where}; default {p.default})"
+    text = f"{p.help} ({p.range_text()}{where}; default {p.default})"
+    return text.replace("%", "%%")  # argparse formats help with %: "99 %" is not a field
 
 
 def add_spec_options(
