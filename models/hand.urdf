@@ -4,8 +4,8 @@
   <material name="skin"><color rgba="0.87 0.72 0.62 1"/></material>
   <material name="palm_skin"><color rgba="0.80 0.64 0.55 1"/></material>
   <link name="palm">
-    <visual><origin xyz="0.0 -0.0075 0.045" rpy="0.0 0.0 0.0"/><geometry><box size="0.03 0.085 0.09"/></geometry><material name="palm_skin"/></visual>
-    <collision><origin xyz="0.0 -0.0075 0.045" rpy="0.0 0.0 0.0"/><geometry><box size="0.03 0.085 0.09"/></geometry></collision>
+    <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><mesh filename="palm.obj" scale="1.0 1.0 1.0"/></geometry><material name="palm_skin"/></visual>
+    <collision><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><mesh filename="palm.obj" scale="1.0 1.0 1.0"/></geometry></collision>
   </link>
   <joint name="index_abd" type="revolute">
     <parent link="palm"/><child link="index_knuckle"/>
@@ -213,7 +213,7 @@
   <link name="pinkie_tip"/>
   <joint name="thumb_rot" type="revolute">
     <parent link="palm"/><child link="thumb_cmc"/>
-    <origin xyz="0.008 0.022 0.03" rpy="-0.596 -0.296 -0.843"/>
+    <origin xyz="0.008 0.027 0.022" rpy="-0.596 -0.296 -0.843"/>
     <axis xyz="-0.2916967949601234 0.5369246225842715 -0.791596443570036"/>
     <limit lower="-0.2" upper="1.4" effort="10.0" velocity="10.0"/>
   </joint>

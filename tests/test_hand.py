@@ -118,12 +118,14 @@ def test_committed_models_equal_a_fresh_generation() -> None:
 
 
 def test_model_check_detects_stale_files(tmp_path: Path) -> None:
-    urdf_path, mjcf_path = write_models(tmp_path)
+    urdf_path, mjcf_path, mesh_path = write_models(tmp_path)
     assert urdf_from_spec() == urdf_from_spec() and check_models_current(tmp_path) == []
     mjcf_path.write_text(mjcf_path.read_text().replace("0.045", "0.046", 1))
     assert check_models_current(tmp_path) == [mjcf_path]
     urdf_path.unlink()
     assert check_models_current(tmp_path) == [urdf_path, mjcf_path]
+    mesh_path.write_text(mesh_path.read_text().replace("v ", "v 1", 1))
+    assert check_models_current(tmp_path) == [urdf_path, mjcf_path, mesh_path]
 
 
 def test_scaling_scales_fingertips(hand: HandKinematics) -> None:

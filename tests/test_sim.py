@@ -23,6 +23,14 @@ from studio.sim import (
     scene_mjcf,
     signed_distance,
 )
+from studio.sim.grip import (
+    contact_angles,
+    largest_gap,
+    link_contacts,
+    touching_fingers,
+    wrap_angles,
+)
+from studio.sim.objects import AXIAL_KINDS
 from studio.sim.placement import START_CLEARANCE
 from studio.sim.trajectory import approach_trajectory, closing_velocity, interpolate
 
@@ -33,6 +41,20 @@ CONTACT_GRASPS = ("cylinder", "small_ball", "precision_sphere", "small_plane", "
 SURFACE_TOLERANCE = 0.003  # |signed distance| of a finger at its contact [m]
 PENETRATION_LIMIT = 0.0025  # deepest a finger may ever go into the object [m]
 HOLD_TOLERANCE = 0.02  # joint change of a held finger after contact, actuated [rad]
+
+
+GRIP_GRASPS = (
+    "cylinder",  # power, finger line: the issue's "fingers on top, thumb never touches"
+    "big_bottle",
+    "hammer",
+    "small_ball",  # power, free
+    "precision_sphere",
+    "precision_cube",  # pinch
+    "small_plane",  # pads on a plate
+    "fingertip_can",  # pads round a rim
+    "penholder",
+)
+"""One grasp or more of each placement rule and object kind (all 15 take ~2 min)."""
 
 
 def approach(label: str):
@@ -150,25 +172,99 @@ def test_fingers_stop_on_the_surface(actuated, label):
     assert np.isnan(result.reported_distance[0]).all()  # the start is free of contact
 
 
+def assert_joints_hold(result, exact: bool) -> None:
+    """Each frozen joint keeps its target from its hold time on (its angle too if exact);
+    a touching finger froze at least its base joint at its first contact."""
+    for j, since in enumerate(result.joint_hold_time):
+        if np.isnan(since):
+            continue
+        series = (result.q if exact else result.q_target)[result.t >= since, j]
+        np.testing.assert_array_equal(series, np.full(series.shape, series[0]))
+    for finger in result.touched:
+        base = finger_joint_indices(finger)[0]
+        assert result.joint_hold_time[base] == result.contact_time[finger], finger
+
+
 @pytest.mark.parametrize("label", CONTACT_GRASPS)
 def test_held_fingers_keep_their_posture(actuated, label):
     result = actuated[label]
+    assert_joints_hold(result, exact=False)
     for finger in result.touched:
-        after = result.t >= result.contact_time[finger]
-        columns = finger_joint_indices(finger)
-        held = result.q_target[after][:, columns]
-        np.testing.assert_array_equal(held, np.broadcast_to(held[0], held.shape))
         assert result.hold_drift()[finger] < HOLD_TOLERANCE, finger
-    assert result.tracking_error() < 0.06  # the free fingers track their targets
+    assert result.tracking_error() < 0.06  # the free joints track their targets
+
+
+@pytest.fixture(scope="module")
+def closed() -> dict:
+    """Each grip grasp replayed as the page does: the motion, then closing until contact."""
+    out = {}
+    for label in GRIP_GRASPS:
+        result = replay(*approach_trajectory(label), label, close_until_contact=True)
+        grasp, placement = grasp_by_label(label), result.placement
+        scene = build_scene(grasp.object, placement.position, placement.wxyz)
+        scene.set_q(result.q[-1])
+        contacts = link_contacts(scene)
+        angles = contact_angles(scene, contacts, placement.position, placement.rotation)
+        out[label] = (result, contacts, angles)
+    return out
+
+
+@pytest.mark.parametrize("label", GRIP_GRASPS)
+def test_every_listed_finger_ends_on_the_object(closed, label):
+    result, contacts, _angles = closed[label]
+    listed = PLACEMENT_RULES[label].contact_fingers
+    assert set(listed) <= set(result.touched), result.touched  # MuJoCo reported a contact
+    assert set(listed) <= set(touching_fingers(contacts))  # and it still holds at the end
+    assert max(result.max_penetration().values()) < PENETRATION_LIMIT
+
+
+@pytest.mark.parametrize(
+    "label",
+    [
+        g
+        for g in GRIP_GRASPS
+        if PLACEMENT_RULES[g].palm_contact and grasp_by_label(g).object.kind in AXIAL_KINDS
+    ],
+)
+def test_power_grasps_wrap_round_the_object_not_on_top(closed, label):
+    """Seen along the object's axis (0 deg towards the palm, 90 deg on top of it): the
+    long fingers reach past its side on average, and hand and palm leave no free half
+    round it. Fingers resting on top of the cylinder (~90 deg) with the thumb off it
+    fail both."""
+    _result, _contacts, angles = closed[label]
+    wraps = wrap_angles(angles)
+    long_fingers = [wraps.get(f, 0.0) for f in FINGERS[:4]]
+    assert np.mean(long_fingers) > 95.0, wraps
+    assert largest_gap(angles) < 180.0, angles
+
+
+def test_grip_angles_see_fingers_on_top():
+    """The wrap measure itself: fingers lying along the top of a cylinder held across the
+    palm read ~90 deg and leave a free arc of ~270 deg; wrapped round it, they do not."""
+    grasp = grasp_by_label("cylinder")
+    scene = build_scene(
+        grasp.object, [0.045, 0.0, 0.05], [0.7071067811865476, -0.7071067811865476, 0.0, 0.0]
+    )
+    rotation = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])  # axis along +y
+    scene.set_q(np.zeros(len(JOINT_NAMES)))
+    from studio.sim.grip import LinkContact
+
+    top = [LinkContact("index", 3, 0.0, np.array([0.045, 0.01, 0.075]))]  # above the axis
+    far = [LinkContact("index", 3, 0.0, np.array([0.07, 0.01, 0.05]))]  # opposite the palm
+    on_top = contact_angles(scene, top, [0.045, 0.0, 0.05], rotation)
+    around = contact_angles(scene, top + far, [0.045, 0.0, 0.05], rotation)
+    assert wrap_angles(on_top)["index"] == pytest.approx(90.0, abs=1.0)
+    assert largest_gap(on_top) == pytest.approx(270.0, abs=1.0)
+    assert wrap_angles(around)["index"] == pytest.approx(180.0, abs=1.0)
+    assert largest_gap(around) == pytest.approx(180.0, abs=1.0)
 
 
 def test_kinematic_mode_holds_exactly():
     q, t = approach("small_ball")
     result = replay(q, t, "small_ball", mode="kinematic")
     assert result.all_touched
+    assert_joints_hold(result, exact=True)
     for finger in FINGERS:
-        after = result.q[result.t >= result.contact_time[finger]][:, finger_joint_indices(finger)]
-        np.testing.assert_array_equal(after, np.broadcast_to(after[0], after.shape))
         assert abs(result.distance_at_contact[finger]) < 0.5e-3
     assert result.tracking_error() == 0.0
 

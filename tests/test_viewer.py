@@ -25,9 +25,31 @@ from studio.hand.spec import DEFAULT_HAND
 from studio.server import create_app
 from studio.server.routes_viewer import _Socket, origin_matches, viewer_extension
 from studio.viewer import DEFAULT_SESSION, HandLayout, HandViewer, ViewerError
-from studio.viewer.framing import FILL, GRASP_SWEEP, CameraPose, frame_hand, hand_corners
+from studio.viewer.framing import (
+    FILL,
+    GRASP_SWEEP,
+    CameraPose,
+    best_direction,
+    frame_hand,
+    hand_corners,
+    hand_points,
+    object_points,
+    occlusion,
+    surface_samples,
+    view_direction,
+)
+from studio.viewer.hand_layout import Visual
 from studio.viewer.latest import LatestPostures
-from studio.viewer.look import BOTTOM_MARGIN, FLOOR_Z, PAGE_ASPECT, PANEL_LABEL, page_camera
+from studio.viewer.look import (
+    BOTTOM_MARGIN,
+    FLOOR_Z,
+    PAGE_ASPECT,
+    PANEL_LABEL,
+    VISER_SHEET_PX,
+    page_camera,
+    scene_camera,
+)
+from studio.viewer.objects import ObjectView, object_view
 from studio.viewer.sessions import check_posture, session_from_path
 from studio.viewer.viser_access import connection_path
 
@@ -130,8 +152,11 @@ def test_layout_is_the_urdf_tree():
         tips["index_tip"]
         == "/hand/index_knuckle/index_proximal/index_middle/index_distal/index_tip"
     )
-    shapes = {v.shape for link in layout.links for v in link.visuals}
-    assert shapes == {"box", "cylinder", "sphere"}
+    shapes = {link.link: [v.shape for v in link.visuals] for link in layout.links}
+    assert shapes["palm"] == ["mesh"]  # the palm's hull of pads, not a box
+    phalanges = [name for f in FINGERS for name in DEFAULT_HAND.finger(f).link_names[1:]]
+    assert all(shapes[name] == ["capsule"] for name in phalanges)  # rounded segments
+    assert shapes["index_knuckle"] == ["sphere"]
     q = np.stack([random_posture() for _ in range(4)])
     batch = layout.joint_wxyz(q)
     assert batch.shape == (4, 20, 4)
@@ -215,6 +240,68 @@ def test_camera_frames_the_whole_hand(aspect, margin):
         assert np.abs(u).max() < 1 and np.abs(w).max() < 1
 
 
+FRAMED_GRASPS = (
+    "cylinder",
+    "big_bottle",
+    "hammer",
+    "screwdriver",
+    "big_ball",
+    "precision_cube",
+    "big_plane",
+    "fingertip_can",
+    "penholder",
+)
+"""A grasp of each object kind of the catalogue (every kind the placement can build)."""
+
+
+def test_framed_grasps_cover_every_object_kind():
+    from studio.objects.catalogue import catalogue
+
+    kinds = {g.object.kind for g in catalogue().grasps.values()}
+    assert {catalogue().grasp(label).object.kind for label in FRAMED_GRASPS} == kinds
+
+
+@pytest.mark.parametrize("label", FRAMED_GRASPS)
+def test_camera_shows_hand_and_object_without_one_hiding_the_other(label):
+    from studio.objects.catalogue import catalogue
+
+    layout, grasp = HandLayout(), catalogue().grasp(label)
+    shown = object_view(label)
+    pose = scene_camera(layout, PAGE_ASPECT, shown, bottom_margin=BOTTOM_MARGIN)
+    # both in view, from the open pre-grasp hand to the final grasp, above the hidden strip
+    for points in (
+        hand_corners(layout, grasp.pregrasp_posture),
+        hand_corners(layout, grasp.final_posture),
+        object_points(shown),
+    ):
+        u, w = view_tangents(pose, points, PAGE_ASPECT)
+        assert np.abs(u).max() <= 1.0 and w.max() <= 1.0
+        assert w.min() >= 2 * BOTTOM_MARGIN - 1 - 1e-6
+    # seen from there, the object covers little of the hand, and the hand not all the object
+    direction = np.subtract(pose.position, pose.look_at)
+    direction /= np.linalg.norm(direction)
+    hand = hand_points(layout, grasp.final_posture, surface_samples)
+    obj = object_points(shown, surface_samples)
+    hand_hidden, obj_hidden = occlusion(hand, obj, direction)
+    assert hand_hidden < 0.1, (hand_hidden, obj_hidden)
+    assert obj_hidden < 0.5, (hand_hidden, obj_hidden)
+    palm_hand, palm_obj = occlusion(hand, obj, view_direction())  # never worse than the
+    assert hand_hidden + 0.5 * obj_hidden <= palm_hand + 0.5 * palm_obj + 1e-9  # palm view
+
+
+def test_occlusion_sees_a_ball_in_front_of_the_hand():
+    layout = HandLayout()
+    hand = hand_points(layout, np.zeros(20), surface_samples)
+    ball = Visual("sphere", (0.05,), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0, 0, 255))
+    front = ObjectView("x", "ball", (0.1, 0.0, 0.1), (1.0, 0.0, 0.0, 0.0), (ball,))
+    obj = object_points(front, surface_samples)
+    from_front, _ = occlusion(hand, obj, np.array([1.0, 0.0, 0.0]))  # ball between
+    from_back, ball_hidden = occlusion(hand, obj, np.array([-1.0, 0.0, 0.0]))
+    assert from_front > 0.3 and from_back == 0.0 and ball_hidden > 0.5
+    d = best_direction(hand, obj)
+    assert occlusion(hand, obj, d)[0] < from_front
+
+
 def test_connecting_client_gets_theme_panel_and_camera(viewer):
     ws = connect_probe(viewer.port, "look", image_size=(300, 600))  # a tall, narrow canvas
     try:
@@ -232,6 +319,9 @@ def test_connecting_client_gets_theme_panel_and_camera(viewer):
     assert by_type["SetGuiPanelLabelMessage"][-1]["label"] == PANEL_LABEL
     collapsed = by_type["GuiSetPanelCollapsedMessage"][-1]
     assert collapsed["uuid"] == "viser-control-panel" and collapsed["collapsed"] is True
+    docked = by_type["GuiSetPanelPositionMessage"][-1]  # a wide view: a rail at the right
+    assert docked["uuid"] == "viser-control-panel"
+    assert docked["position"] == {"kind": "edge", "edge": "right"}
     assert {"uuid": "webgl-software-rendering", "type": "RemoveNotificationMessage"} in messages
     assert by_type["BackgroundImageMessage"]
     # lighting cheap on software WebGL: no HDR environment, no shadow passes, a sky light
@@ -251,7 +341,8 @@ def test_connecting_client_gets_theme_panel_and_camera(viewer):
     np.testing.assert_allclose(sent("SetCameraLookAtMessage", "look_at", True), initial.look_at)
     np.testing.assert_allclose(sent("SetCameraUpDirectionMessage", "position", True), (0, 0, 1))
     assert sent("SetCameraFovMessage", "fov", True) == pytest.approx(initial.fov)
-    own = page_camera(viewer.layout, 0.5)  # framed for this client's own aspect ratio
+    # framed for this client's own aspect ratio, above the strip the page hides
+    own = page_camera(viewer.layout, 0.5, VISER_SHEET_PX / 600)
     np.testing.assert_allclose(sent("SetCameraPositionMessage", "position", False), own.position)
     np.testing.assert_allclose(sent("SetCameraLookAtMessage", "look_at", False), own.look_at)
     assert np.linalg.norm(np.subtract(own.position, own.look_at)) > np.linalg.norm(

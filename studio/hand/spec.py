@@ -26,6 +26,13 @@ Joint conventions (all angles in radians):
   ``thumb_abd`` spreads it away from the fingers (raises its angle to ``+z``), so the two
   CMC joints act like azimuth and elevation of the metacarpal about the palm's long axis.
 
+The palm is the convex hull of a few ellipsoids (:class:`PalmPad`): the four knuckle
+pads under the MCP joints (broad at the knuckles), the wrist (narrower), the thenar
+eminence round the thumb's base and the hypothenar eminence on the little-finger side. The
+thumb's carpometacarpal (CMC) joint sits where a hand's trapeziometacarpal joint is: at
+the wrist end of the palm, on the radial side, a little palmar of the palm's mid-plane,
+inside the thenar eminence (:mod:`studio.hand.palm` builds the mesh).
+
 Kinematic chain of a finger: ``base -> joint 0 -> joint 1`` (co-located: abduction then
 flexion for a long finger, rotation then abduction for the thumb) ``-> link 1 (length L1)
 -> joint 2 -> link 2 (L2) -> joint 3 -> link 3 (L3) -> tip``. Lengths are in metres.
@@ -151,13 +158,44 @@ class FingerSpec:
 
 
 @dataclass(frozen=True)
+class PalmPad:
+    """One ellipsoid of the palm (the palm is the convex hull of its pads).
+
+    Attributes:
+        name: what it models (``"index_knuckle"``, ``"thenar"``, ...).
+        center: centre in the hand base frame [m], shape (3,).
+        radii: semi-axes along the base frame's x (thickness), y (width), z (length) [m].
+    """
+
+    name: str
+    center: Vec3
+    radii: Vec3
+
+    def __post_init__(self) -> None:
+        values = (*self.center, *self.radii)
+        if (
+            len(self.center) != 3
+            or len(self.radii) != 3
+            or not all(math.isfinite(v) for v in values)
+        ):
+            raise HandModelError(f"palm pad {self.name!r}: centre and radii are three numbers")
+        if not all(r > 0 for r in self.radii):
+            raise HandModelError(
+                f"palm pad {self.name!r}: radii must be positive; got {self.radii}"
+            )
+
+    def scaled(self, scale: float) -> PalmPad:
+        """This pad with every length multiplied by ``scale``."""
+        return replace(self, center=_scale3(self.center, scale), radii=_scale3(self.radii, scale))
+
+
+@dataclass(frozen=True)
 class HandSpec:
     """The whole hand: palm, five fingers, and the actuation used in simulation.
 
     Attributes:
         fingers: the five fingers in :data:`FINGERS` order.
-        palm_size: full extents of the palm box along (x, y, z) [m]: thickness, width, length.
-        palm_center: centre of the palm box in the base frame [m], shape (3,).
+        palm: the ellipsoids whose convex hull is the palm (at least one).
         name: model name written into the URDF and MJCF.
         actuator_kp: MuJoCo position-actuator stiffness [N m / rad].
         joint_damping: MuJoCo joint damping [N m s / rad].
@@ -167,8 +205,7 @@ class HandSpec:
     """
 
     fingers: tuple[FingerSpec, ...]
-    palm_size: Vec3
-    palm_center: Vec3
+    palm: tuple[PalmPad, ...]
     name: str = "grasp_studio_right_hand"
     actuator_kp: float = 5.0
     joint_damping: float = 0.1
@@ -180,8 +217,8 @@ class HandSpec:
         names = tuple(f.name for f in self.fingers)
         if names != FINGERS:
             raise HandModelError(f"fingers must be {FINGERS} in this order; got {names}")
-        if not all(math.isfinite(v) and v > 0 for v in self.palm_size):
-            raise HandModelError(f"palm_size must be positive; got {self.palm_size}")
+        if not self.palm or not all(isinstance(p, PalmPad) for p in self.palm):
+            raise HandModelError("palm must be one or more PalmPad ellipsoids")
 
     @property
     def joints(self) -> tuple[JointSpec, ...]:
@@ -219,8 +256,7 @@ class HandSpec:
         return replace(
             self,
             fingers=tuple(f.scaled(scale) for f in self.fingers),
-            palm_size=_scale3(self.palm_size, scale),
-            palm_center=_scale3(self.palm_center, scale),
+            palm=tuple(p.scaled(scale) for p in self.palm),
             scale=self.scale * scale,
         )
 
@@ -257,7 +293,9 @@ def _long_finger(
 
 _THUMB = FingerSpec(
     name="thumb",
-    base_xyz=(0.008, 0.022, 0.030),
+    # The CMC (trapeziometacarpal) joint: at the wrist end of the palm, radial, a little
+    # palmar of the mid-plane, inside the thenar pad.
+    base_xyz=(0.008, 0.027, 0.022),
     # Thumb frame: +z along the metacarpal, ~35 deg radial and 15 deg palmar of +z_base;
     # +x (pad side) faces palmar-ulnar, so flexion curls the thumb across the palm.
     base_rpy=(-0.596, -0.296, -0.843),
@@ -299,7 +337,18 @@ DEFAULT_HAND = HandSpec(
         ),
         _THUMB,
     ),
-    palm_size=(0.030, 0.085, 0.090),
-    palm_center=(0.0, -0.0075, 0.045),
+    palm=(
+        # under the four MCP joints: the broad distal part of the palm
+        PalmPad("index_knuckle", (0.0, 0.022, 0.081), (0.0125, 0.011, 0.011)),
+        PalmPad("middle_knuckle", (0.0, 0.0, 0.083), (0.0125, 0.011, 0.011)),
+        PalmPad("ring_knuckle", (0.0, -0.020, 0.079), (0.012, 0.011, 0.011)),
+        PalmPad("pinkie_knuckle", (0.0, -0.036, 0.071), (0.011, 0.010, 0.011)),
+        # the wrist end, narrower than the knuckles
+        PalmPad("wrist_radial", (0.0, 0.012, 0.009), (0.0115, 0.013, 0.009)),
+        PalmPad("wrist_ulnar", (0.0, -0.020, 0.009), (0.0115, 0.012, 0.009)),
+        # the thenar eminence round the thumb's metacarpal, and the hypothenar one
+        PalmPad("thenar", (0.005, 0.022, 0.030), (0.013, 0.014, 0.022)),
+        PalmPad("hypothenar", (0.003, -0.032, 0.038), (0.0115, 0.010, 0.026)),
+    ),
 )
-"""The default adult-male right hand (hand length ~ 19 cm, palm 90 x 85 mm)."""
+"""The default adult-male right hand (hand length ~ 19 cm, palm ~ 90 x 80 mm)."""

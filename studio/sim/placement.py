@@ -27,6 +27,7 @@ Rule (:func:`place_object`):
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import mujoco  # type: ignore[import-untyped]
 import numpy as np
@@ -35,6 +36,7 @@ from scipy.spatial.transform import Rotation  # type: ignore[import-untyped]
 from studio.errors import ParameterError
 from studio.hand.joints import FINGERS
 from studio.hand.kinematics import HandKinematics
+from studio.hand.palm import PalmMesh
 from studio.hand.quaternions import wxyz_from_matrix, xyzw_from_wxyz
 from studio.objects.catalogue import Grasp, grasp_by_label
 from studio.sim.objects import signed_distance
@@ -59,6 +61,9 @@ MAX_BACKOFF = 0.03
 """Largest back-off along the palm normal before the placement gives up [m]."""
 PALM_NORMAL = np.array([1.0, 0.0, 0.0])
 """The palm normal in the hand base frame (+x, palmar), the back-off direction."""
+PALM_SPACING = 0.006
+"""Spacing of the palm's surface samples in the fit [m] (a cylinder of 25 mm radius touching
+between samples is over-estimated by at most ~0.5 mm; MuJoCo's exact check follows)."""
 _SAMPLES_PER_CAPSULE = 7
 
 
@@ -107,40 +112,44 @@ def fingertip_pads(kinematics: HandKinematics, q) -> tuple[np.ndarray, np.ndarra
     return centres, radii, frames.rotations[:, :, 0]
 
 
-def _palm_samples(half: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Points (m, 3) and radii (m,) covering a box of half sizes ``half`` [m] (thinnest x).
+def _mesh_samples(model, geom: int) -> np.ndarray:
+    """Points about :data:`PALM_SPACING` apart on a mesh geom, in the geom's frame [m]."""
+    mesh = int(model.geom_dataid[geom])
+    v0, nv = int(model.mesh_vertadr[mesh]), int(model.mesh_vertnum[mesh])
+    f0, nf = int(model.mesh_faceadr[mesh]), int(model.mesh_facenum[mesh])
+    vertices = np.array(model.mesh_vert[v0 : v0 + nv], dtype=float)
+    faces = np.array(model.mesh_face[f0 : f0 + nf], dtype=np.int64)
+    return _surface_samples(vertices.tobytes(), faces.tobytes())
 
-    9 x 9 spheres of radius ``half[0]`` on the mid-plane (exact on the two large faces),
-    and points on the edges of those faces, where the spheres round the box off.
-    """
-    grid = np.linspace(-1.0, 1.0, 9)
-    inset = 1.0 - half[0] / half[1:]
-    v, w = np.meshgrid(grid * inset[0] * half[1], grid * inset[1] * half[2])
-    spheres = np.stack([np.zeros(v.size), v.ravel(), w.ravel()], axis=-1)
-    face_x, edge = np.meshgrid([-1.0, 1.0], [-1.0, 1.0])
-    lines = []
-    for fx, e in zip(face_x.ravel(), edge.ravel(), strict=True):
-        lines.append(np.stack([np.full(9, fx), grid, np.full(9, e)], axis=-1))  # along y
-        lines.append(np.stack([np.full(9, fx), np.full(9, e), grid], axis=-1))  # along z
-    edges = np.concatenate(lines) * half
-    return np.vstack([spheres, edges]), np.concatenate(
-        [np.full(v.size, half[0]), np.zeros(len(edges))]
+
+@lru_cache(maxsize=8)
+def _surface_samples(vertices: bytes, faces: bytes) -> np.ndarray:
+    mesh = PalmMesh(
+        np.frombuffer(vertices, dtype=float).reshape(-1, 3),
+        np.frombuffer(faces, dtype=np.int64).reshape(-1, 3),
     )
+    points = mesh.surface_points(PALM_SPACING)
+    points.setflags(write=False)
+    return points
 
 
-def hand_points(scene: Scene, extra: HandPoints | None = None) -> HandPoints:
+def hand_points(scene: Scene, extra: HandPoints | None = None, palm: bool = True) -> HandPoints:
     """Points along every hand geom at the scene's current posture.
 
     Capsules are sampled at ``_SAMPLES_PER_CAPSULE`` points along their axis, knuckle
-    spheres at their centre, and the palm box as in :func:`_palm_samples`.
+    spheres at their centre, and the palm mesh at its vertices, edge midpoints and face
+    centroids (radius 0: points on its surface).
 
     Args:
         scene: a scene whose kinematics are current (``Scene.set_q``).
         extra: further points to append (e.g. the HandKinematics fingertip pads).
+        palm: include the palm (False: the fingers only).
     """
     model, data = scene.model, scene.data
     points, radii, owner = [], [], []
     for geom in scene.hand_geoms:
+        if not palm and scene.finger_of_geom[geom] < 0:
+            continue
         centre, axes = data.geom_xpos[geom], data.geom_xmat[geom].reshape(3, 3)
         size, shape = model.geom_size[geom], model.geom_type[geom]
         if shape == mujoco.mjtGeom.mjGEOM_CAPSULE:
@@ -148,9 +157,11 @@ def hand_points(scene: Scene, extra: HandPoints | None = None) -> HandPoints:
             pts, r = centre + s[:, None] * axes[:, 2], np.full(s.size, size[0])
         elif shape == mujoco.mjtGeom.mjGEOM_SPHERE:
             pts, r = centre[None], np.array([size[0]])
-        else:  # the palm box: a slab of spheres as thick as the palm, plus its face edges
-            pts, r = _palm_samples(size)
-            pts = centre + pts @ axes.T
+        elif shape == mujoco.mjtGeom.mjGEOM_MESH:  # the palm
+            pts = centre + _mesh_samples(model, geom) @ axes.T
+            r = np.zeros(len(pts))
+        else:
+            raise ParameterError(f"hand geom {geom}: unexpected MuJoCo geom type {shape}")
         points.append(pts)
         radii.append(r)
         owner.append(np.full(len(r), scene.finger_of_geom[geom]))
@@ -201,7 +212,7 @@ def place_object(
     scene.set_q(final)
     final_points = hand_points(scene, extra=HandPoints(centres, radii, np.arange(len(FINGERS))))
     scene.set_q(np.clip(final + CLOSING_PROBE * FLEXION, *kinematics.spec.limits()))
-    closed_points = hand_points(scene)
+    closed_points = hand_points(scene, palm=False)  # only the fingers press on when closing
     scene.set_q(pregrasp)
     contact = [FINGERS.index(f) for f in rule.contact_fingers]
     probes = centres[contact] + normals[contact] * (radii[contact] + tip_gap + PROBE_DEPTH)[:, None]

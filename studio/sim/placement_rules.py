@@ -9,7 +9,8 @@ pads (see :func:`studio.sim.placement.fingertip_pads`):
 * ``"finger_line"``: power grasps of cylinder-like objects. The object axis (+z of the
   object frame) is the principal axis (PCA) of the four long fingers' pads, which wrap
   around it in a row across the palm; it points to the radial / thumb side (+y), where
-  bottle necks, hammer heads and screwdriver shafts lie.
+  bottle necks, hammer heads and screwdriver shafts lie. With palm contact (power grasps)
+  its palmar (x) component is dropped: the object lies along the palm, which it touches.
 * ``"pad_plane_normal"``: the object axis / plane normal is the least-variance axis (PCA)
   of the contact pads (they ring a can, surround a pen, lie on a plane); its sign follows
   ``PlacementRule.axis_hint`` (``None``: towards the palm centre).
@@ -87,6 +88,8 @@ def initial_axis(
         return None
     if rule.orientation == "finger_line":
         axis = _principal_axes(centres[:4])[0]
+        if rule.palm_contact:  # held against the palm: the axis lies in the palm's plane
+            axis = axis - axis[0] * np.array([1.0, 0.0, 0.0])
     elif rule.orientation == "pinch":
         thumb = FINGERS.index("thumb")
         others = [i for i in contact if i != thumb]

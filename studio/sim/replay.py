@@ -1,15 +1,20 @@
 """Replay a grasp on the simulated hand until each finger touches the object.
 
 Contact logic (paper, section 2.2: "the grasp motions continue until all fingers establish
-contact with the object"), per finger: the finger follows its joint targets until MuJoCo
-reports a contact between any of its geoms (knuckle, phalanges) and the object with signed
-distance <= ``touch_distance`` (default 0: the geoms meet; contacts are reported from that
-distance on, see :mod:`studio.sim.scene`); from that step on its four actuator targets are frozen at
-its joint angles of that moment (it *holds* its posture) while the other fingers go on.
-With ``close_until_contact`` the targets continue past the trajectory's last sample (see
-:mod:`studio.sim.trajectory`: flexion at ``closing_speed`` or the last velocity) until every
-finger touched or ``timeout`` passed; the result always covers the trajectory's time span
-and ends ``settle_time`` after the last finger touched (or after the timeout). A finger
+contact with the object"), per finger and link: a finger follows its joint targets until
+MuJoCo reports a contact between one of its links (knuckle, phalanges) and the object with
+signed distance <= ``touch_distance`` (default 0: the geoms meet; contacts are reported from
+that distance on, see :mod:`studio.sim.scene`). That is the finger's contact time. From that
+step on the joints that move the touching link (those from the finger's base up to that
+link) are frozen at their angles of that moment, and the joints beyond it go on: a finger
+whose proximal phalanx meets a cylinder first keeps curling its middle and distal phalanges
+round it, as a hand does, instead of stopping on top of it. A finger *holds* (all four
+targets frozen) once its distal phalanx touched; its remaining free joints also stop
+counting once their targets reached the joint limit. With ``close_until_contact`` the
+targets continue past the trajectory's last sample (see :mod:`studio.sim.trajectory`:
+flexion at ``closing_speed`` or the last velocity) until every finger holds (or its free
+joints are at their limits) or ``timeout`` passed; the result always covers the
+trajectory's time span and ends ``settle_time`` after that (or after the timeout). A finger
 already touching at the first sample holds from the start.
 
 Modes:
@@ -80,18 +85,18 @@ def _targets(
 
 
 def _contact_distances(scene: Scene, object_mask: np.ndarray) -> np.ndarray:
-    """Least reported contact distance [m] per finger (inf: no contact reported), (5,)."""
-    out = np.full(len(FINGERS), np.inf)
+    """Least reported contact distance [m] per finger and link (inf: no contact reported),
+    shape (5, 4): links in chain order (knuckle, then the three phalanges)."""
+    out = np.full((len(FINGERS), 4), np.inf)
     contact = scene.data.contact
     if scene.data.ncon == 0:
         return out
     geoms = contact.geom
     first_is_object = object_mask[geoms[:, 0]]
-    finger = np.where(
-        first_is_object, scene.finger_of_geom[geoms[:, 1]], scene.finger_of_geom[geoms[:, 0]]
-    )
+    hand = np.where(first_is_object, geoms[:, 1], geoms[:, 0])
+    finger, link = scene.finger_of_geom[hand], scene.link_of_geom[hand]
     valid = (first_is_object ^ object_mask[geoms[:, 1]]) & (finger >= 0)
-    np.minimum.at(out, finger[valid], contact.dist[valid])
+    np.minimum.at(out, (finger[valid], link[valid]), contact.dist[valid])
     return out
 
 
@@ -174,6 +179,8 @@ def replay(
     reported = np.empty((n, len(FINGERS)))
     held = np.zeros(len(lower), dtype=bool)
     hold = np.zeros(len(lower))
+    held_since = np.full(len(lower), np.nan)
+    at_limit = targets >= upper - 1e-12  # (n, 20): a free joint there has nowhere to go
     contact_time: list[float | None] = [None] * len(FINGERS)
     contact_distance: list[float | None] = [None] * len(FINGERS)
     scene.set_q(targets[0])
@@ -188,25 +195,37 @@ def replay(
             mujoco.mj_fwdPosition(model, data)
         else:
             mujoco.mj_step1(model, data)
-        reported[k] = _contact_distances(scene, object_mask)
+        links = _contact_distances(scene, object_mask)
+        reported[k] = links.min(axis=1)
         current = data.qpos[scene.qpos_index]
-        new = [
-            f
-            for f in range(len(FINGERS))
-            if contact_time[f] is None and reported[k, f] <= touch_distance
-        ]
-        if new:
-            exact = scene.finger_distances()
-            for f in new:
-                contact_time[f], contact_distance[f] = float(times[k]), float(exact[f])
-                held[_FINGER_COLUMNS[f]] = True
-                hold[_FINGER_COLUMNS[f]] = current[_FINGER_COLUMNS[f]]
-            command = np.where(held, hold, targets[k])
+        touching = links <= touch_distance  # (5, 4)
+        if touching.any():
+            first = [
+                f for f in range(len(FINGERS)) if contact_time[f] is None and touching[f].any()
+            ]
+            if first:
+                exact = scene.finger_distances()
+                for f in first:
+                    contact_time[f], contact_distance[f] = float(times[k]), float(exact[f])
+            # freeze every joint that moves a touching link: the base up to that link
+            reach = np.where(touching.any(axis=1), 3 - np.argmax(touching[:, ::-1], axis=1), -1)
+            freeze = (np.arange(4)[None, :] <= reach[:, None]).ravel()
+            columns = _FINGER_COLUMNS.ravel()[freeze]
+            columns = columns[~held[columns]]
+            if columns.size:
+                held[columns] = True
+                hold[columns] = current[columns]
+                held_since[columns] = times[k]
+                command = np.where(held, hold, targets[k])
         q_sim[k], q_cmd[k] = current, command
         if mode == "actuated":
             data.ctrl[scene.actuator_index] = command
             mujoco.mj_step2(model, data)
-        if close_until_contact and held.all() and end == n:  # all touched: settle, then stop
+        done = all(
+            contact_time[f] is not None and (held | at_limit[k])[_FINGER_COLUMNS[f]].all()
+            for f in range(len(FINGERS))
+        )
+        if close_until_contact and done and end == n:  # all touched and wrapped: settle, stop
             end = min(n, max(k + 1 + settle_steps, main_steps))
         if k + 1 >= end:
             break
@@ -222,4 +241,5 @@ def replay(
         reported_distance=np.where(np.isinf(reported[:stop]), np.nan, reported[:stop]),
         placement=placement,
         mode=mode,
+        joint_hold_time=held_since,
     )

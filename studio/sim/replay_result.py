@@ -20,8 +20,8 @@ class ReplayResult:
         t: simulation times [s], shape (m,), from the trajectory's first time.
         q: simulated joint angles [rad], shape (m, 20), JOINT_NAMES order.
         q_target: the joint targets actually commanded [rad], shape (m, 20) (a held
-            finger's targets are its posture at contact).
-        contact_time: per finger, the time it touched [s], or None if it never did.
+            joint's target is its angle when it was frozen).
+        contact_time: per finger, the time it first touched [s], or None if it never did.
         distance_at_contact: per finger, its exact signed distance to the object at that
             moment (``mj_geomDistance``, min over its geoms) [m], or None.
         distance_at_end: per finger, its signed distance at the end [m] (capped at 0.05).
@@ -29,6 +29,8 @@ class ReplayResult:
             [m], shape (m, 5) in FINGERS order; NaN where none was within the margin.
         placement: where the object was.
         mode: ``"actuated"`` or ``"kinematic"``.
+        joint_hold_time: per joint, when it was frozen because a link it moves touched [s],
+            shape (20,), NaN where it never was.
     """
 
     t: np.ndarray
@@ -40,6 +42,12 @@ class ReplayResult:
     reported_distance: np.ndarray
     placement: ObjectPlacement
     mode: str
+    joint_hold_time: np.ndarray
+
+    def hold_time(self, finger: str) -> float | None:
+        """When all four joints of ``finger`` held (its distal phalanx touched) [s], or None."""
+        times = self.joint_hold_time[finger_joint_indices(finger)]
+        return None if np.isnan(times).any() else float(times.max())
 
     @property
     def touched(self) -> tuple[str, ...]:
@@ -60,23 +68,23 @@ class ReplayResult:
         return {f: float(max(0.0, -d)) for f, d in zip(FINGERS, deepest, strict=True)}
 
     def hold_drift(self) -> dict[str, float | None]:
-        """Per touched finger, the largest change of its joints after contact [rad]."""
+        """Per joint group of a finger, the largest change of a joint after it was frozen
+        [rad]: per finger the worst of its held joints (None: none of them held)."""
         out: dict[str, float | None] = {}
         for f in FINGERS:
-            t_contact = self.contact_time[f]
-            if t_contact is None:
-                out[f] = None
-                continue
-            after = self.q[self.t >= t_contact][:, finger_joint_indices(f)]
-            out[f] = float(np.abs(after - after[0]).max())
+            drifts = []
+            for j in finger_joint_indices(f):
+                since = self.joint_hold_time[j]
+                if np.isnan(since):
+                    continue
+                after = self.q[self.t >= since, j]
+                drifts.append(float(np.abs(after - after[0]).max()))
+            out[f] = max(drifts) if drifts else None
         return out
 
     def tracking_error(self) -> float:
-        """Largest |simulated - commanded| joint angle of the fingers not yet holding [rad]."""
-        free = np.ones(self.q.shape, dtype=bool)
-        for f in FINGERS:
-            if self.contact_time[f] is not None:
-                columns = np.asarray(finger_joint_indices(f), dtype=int)
-                free[np.ix_(self.t >= self.contact_time[f], columns)] = False
+        """Largest |simulated - commanded| angle of the joints not yet frozen [rad]."""
+        since = np.where(np.isnan(self.joint_hold_time), np.inf, self.joint_hold_time)
+        free = self.t[:, None] < since[None, :]
         error = np.abs(self.q - self.q_target)[free]
         return float(error.max()) if error.size else 0.0

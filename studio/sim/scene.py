@@ -54,6 +54,8 @@ class Scene:
         actuator_index: actuator id driving each joint, shape (20,).
         finger_of_geom: finger index (FINGERS order) of every geom, -1 for the palm and the
             object, shape (ngeom,).
+        link_of_geom: position of a finger geom's link in its chain (0 the knuckle, 1-3 the
+            phalanges, proximal to distal), -1 for the palm and the object, shape (ngeom,).
         object_geoms: geom ids of the object's parts, shape (k,).
         hand_geoms: geom ids of the hand, palm included, shape (21,).
         object_body: body id of the object.
@@ -66,6 +68,7 @@ class Scene:
     dof_index: np.ndarray
     actuator_index: np.ndarray
     finger_of_geom: np.ndarray
+    link_of_geom: np.ndarray
     object_geoms: np.ndarray
     hand_geoms: np.ndarray
     object_body: int
@@ -182,10 +185,11 @@ def build_scene(
 
     geom_body = model.geom_bodyid
     object_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, OBJECT_BODY)
-    finger_of_body = np.full(model.nbody, -1)
+    finger_of_body, link_of_body = np.full(model.nbody, -1), np.full(model.nbody, -1)
     for f, finger in enumerate(FINGERS):
         joints = _named_ids(model, mujoco.mjtObj.mjOBJ_JOINT, FINGER_JOINTS[finger])
         finger_of_body[model.jnt_bodyid[joints]] = f
+        link_of_body[model.jnt_bodyid[joints]] = np.arange(len(joints))
     joint_ids = _named_ids(model, mujoco.mjtObj.mjOBJ_JOINT, JOINT_NAMES)
     actuators = _named_ids(model, mujoco.mjtObj.mjOBJ_ACTUATOR, JOINT_NAMES)
     scene = Scene(
@@ -196,6 +200,7 @@ def build_scene(
         dof_index=model.jnt_dofadr[joint_ids].copy(),
         actuator_index=actuators,
         finger_of_geom=finger_of_body[geom_body],
+        link_of_geom=link_of_body[geom_body],
         object_geoms=np.flatnonzero(geom_body == object_body),
         hand_geoms=np.flatnonzero(geom_body != object_body),
         object_body=object_body,

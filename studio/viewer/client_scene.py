@@ -13,18 +13,33 @@ from typing import Any
 import numpy as np
 
 from studio.viewer.hand_layout import HandLayout, Visual
+from studio.viewer.meshes import capsule_mesh
 from studio.viewer.objects import OBJECT_NODE, OBJECT_OPACITY, ObjectView
 
 
-def add_visual(scene: Any, name: str, visual: Visual, opacity: float | None = None) -> Any:
-    """Add one primitive (box, cylinder along +z, sphere) to a viser scene; its handle."""
+def add_visual(
+    scene: Any, name: str, visual: Visual, opacity: float | None = None, fine: bool = False
+) -> Any:
+    """Add one primitive (box, cylinder or capsule along +z, sphere, mesh) to a viser scene;
+    its handle. Capsules and spheres are drawn as :func:`capsule_mesh` triangles, a sphere
+    as viser's finer icosphere when ``fine`` (the object: one large sphere)."""
     pose = {"position": visual.position, "wxyz": visual.wxyz, "opacity": opacity}
     if visual.shape == "box":
         return scene.add_box(name, color=visual.rgb, dimensions=visual.size, **pose)
     if visual.shape == "cylinder":
         radius, length = visual.size
         return scene.add_cylinder(name, radius=radius, height=length, color=visual.rgb, **pose)
-    return scene.add_icosphere(name, radius=visual.size[0], color=visual.rgb, **pose)
+    if visual.shape == "sphere" and fine:
+        return scene.add_icosphere(name, radius=visual.size[0], color=visual.rgb, **pose)
+    if visual.shape == "mesh":
+        if visual.mesh is None:
+            raise ValueError(f"{name}: a mesh visual needs its triangles")
+        vertices, faces = visual.mesh.vertices, visual.mesh.faces
+    else:  # capsule (radius, length) or sphere (radius,)
+        vertices, faces = capsule_mesh(
+            visual.size[0], visual.size[1] if len(visual.size) > 1 else 0.0
+        )
+    return scene.add_mesh_simple(name, vertices, faces, color=visual.rgb, **pose)
 
 
 class ClientHand:
@@ -73,5 +88,7 @@ class ClientHand:
                     OBJECT_NODE, show_axes=False, position=view.position, wxyz=view.wxyz
                 )
                 for k, part in enumerate(view.parts):
-                    add_visual(scene, f"{OBJECT_NODE}/part{k}", part, opacity=OBJECT_OPACITY)
+                    add_visual(
+                        scene, f"{OBJECT_NODE}/part{k}", part, opacity=OBJECT_OPACITY, fine=True
+                    )
         self.object = view

@@ -4,8 +4,11 @@ Every URDF link becomes a frame node nested under its parent link, so viser comp
 kinematic chain itself: ``/hand`` is the palm (the hand base frame of
 :mod:`studio.hand.spec`: ``+z`` distal along the middle finger, ``+x`` palmar, ``+y``
 towards the thumb), ``/hand/index_knuckle/index_proximal/...`` its children, down to the
-fixed ``{finger}_tip`` frames. A link's visuals (the URDF's boxes, cylinders and spheres)
-are child nodes ``<link node>/geom<k>`` of its frame.
+fixed ``{finger}_tip`` frames. A link's visuals are child nodes ``<link node>/geom<k>`` of
+its frame: the URDF's boxes, cylinders and spheres, a phalanx's cylinder and the sphere that
+rounds its end as one capsule, and the palm's mesh (its triangles from
+:func:`studio.hand.palm.palm_mesh` of the same spec, so the viewer draws the palm MuJoCo
+collides with).
 
 A joint's frame pose in its parent is the URDF ``origin`` times the rotation ``q`` about the
 joint axis: the position is fixed, so a posture only changes the 20 joint frames'
@@ -16,13 +19,14 @@ Lengths in metres, angles in radians, quaternions scalar first (w, x, y, z) as v
 from __future__ import annotations
 
 import io
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from studio.errors import HandModelError
-from studio.hand.generate import urdf_from_spec
+from studio.hand.generate import PALM_MESH_FILE, urdf_from_spec
 from studio.hand.joints import JOINT_NAMES
+from studio.hand.palm import PalmMesh, palm_mesh
 from studio.hand.quaternions import wxyz_from_matrix
 from studio.hand.spec import DEFAULT_HAND, HandSpec
 
@@ -50,11 +54,14 @@ class Visual:
     """One primitive of a link, in the link's frame.
 
     Attributes:
-        shape: ``"box"``, ``"cylinder"`` (axis ``+z``) or ``"sphere"``.
-        size: box full extents (x, y, z), cylinder (radius, length), sphere (radius,) [m].
+        shape: ``"box"``, ``"cylinder"`` (axis ``+z``), ``"sphere"``, ``"capsule"`` (axis
+            ``+z``) or ``"mesh"``.
+        size: box full extents (x, y, z), cylinder (radius, length), sphere (radius,),
+            capsule (radius, length of its straight part), mesh () [m].
         position: centre in the link frame [m], (3,).
         wxyz: orientation in the link frame, (4,).
         rgb: colour, 0-255 integers (3,).
+        mesh: the triangles of a ``"mesh"`` (in the visual's frame), else None.
     """
 
     shape: str
@@ -62,6 +69,7 @@ class Visual:
     position: tuple[float, float, float]
     wxyz: tuple[float, float, float, float]
     rgb: tuple[int, int, int]
+    mesh: PalmMesh | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True)
@@ -98,31 +106,72 @@ def _rgb(visual, materials: dict) -> tuple[int, int, int]:
     return tuple(int(round(255 * c)) for c in np.clip(rgba[:3], 0.0, 1.0))  # type: ignore[return-value]
 
 
-def _visual(visual, materials: dict) -> Visual:
+def _visual(visual, materials: dict, meshes: dict[str, PalmMesh]) -> Visual:
     geometry = visual.geometry
     origin = np.eye(4) if visual.origin is None else np.asarray(visual.origin, dtype=float)
-    if geometry.box is not None:
+    mesh = None
+    size: tuple[float, ...]
+    if geometry.mesh is not None:
+        mesh = meshes.get(str(geometry.mesh.filename))
+        if mesh is None:
+            raise HandModelError(
+                f"the hand URDF names mesh {geometry.mesh.filename!r}; known: {sorted(meshes)}"
+            )
+        shape, size = "mesh", ()
+    elif geometry.box is not None:
         shape, size = "box", tuple(float(s) for s in geometry.box.size)
     elif geometry.cylinder is not None:
         shape, size = "cylinder", (float(geometry.cylinder.radius), float(geometry.cylinder.length))
     elif geometry.sphere is not None:
         shape, size = "sphere", (float(geometry.sphere.radius),)
     else:
-        raise HandModelError("the hand URDF may only hold box, cylinder and sphere visuals")
+        raise HandModelError("the hand URDF may only hold box, cylinder, sphere and mesh visuals")
     return Visual(
         shape,
         size,
         tuple(origin[:3, 3].tolist()),
         tuple(wxyz_from_matrix(origin[:3, :3]).tolist()),
         _rgb(visual, materials),
+        mesh,
     )
 
 
-def parse_urdf(urdf: str) -> tuple[LinkNode, ...]:
+_IDENTITY = (1.0, 0.0, 0.0, 0.0)
+
+
+def merge_capsules(visuals: tuple[Visual, ...]) -> tuple[Visual, ...]:
+    """A cylinder along ``+z`` and the sphere of its radius on its top end, as one capsule.
+
+    The generator writes each phalanx so (URDF has no capsule); the capsule drawn has both
+    ends rounded (the proximal one overlaps the previous phalanx's end, as in MuJoCo).
+    Other visuals are kept as they are.
+    """
+    out: list[Visual | None] = list(visuals)
+    for i, cyl in enumerate(visuals):
+        if cyl.shape != "cylinder" or cyl.wxyz != _IDENTITY:
+            continue
+        radius, length = cyl.size
+        top = np.asarray(cyl.position) + (0.0, 0.0, 0.5 * length)
+        for j, sph in enumerate(visuals):
+            if (
+                sph.shape == "sphere"
+                and np.isclose(sph.size[0], radius, rtol=1e-9, atol=0.0)
+                and np.allclose(sph.position, top, rtol=0.0, atol=1e-9)
+                and out[j] is not None
+            ):
+                out[i] = replace(cyl, shape="capsule")
+                out[j] = None
+                break
+    return tuple(v for v in out if v is not None)
+
+
+def parse_urdf(urdf: str, meshes: dict[str, PalmMesh] | None = None) -> tuple[LinkNode, ...]:
     """The links of a URDF as scene nodes, parents before children.
 
     Args:
         urdf: URDF XML text with one root link (the palm).
+        meshes: the triangles of each mesh file the URDF names (file name -> mesh, already
+            at the URDF's scale); the files themselves are not read.
 
     Returns:
         One :class:`LinkNode` per link; the root is :data:`ROOT_NODE`.
@@ -167,7 +216,9 @@ def parse_urdf(urdf: str) -> tuple[LinkNode, ...]:
                 position=tuple(origin[:3, 3].tolist()),
                 wxyz=tuple(wxyz_from_matrix(origin[:3, :3]).tolist()),
                 axis=tuple(axis.tolist()),  # type: ignore[arg-type]
-                visuals=tuple(_visual(v, materials) for v in links[name].visuals),
+                visuals=merge_capsules(
+                    tuple(_visual(v, materials, meshes or {}) for v in links[name].visuals)
+                ),
             )
         )
         stack += [(child, f"{node}/{child}") for child in children.get(name, [])]
@@ -188,7 +239,8 @@ class HandLayout:
     """
 
     def __init__(self, spec: HandSpec = DEFAULT_HAND, scale: float = 1.0) -> None:
-        self.links = parse_urdf(urdf_from_spec(spec.scaled(float(scale))))
+        scaled = spec.scaled(float(scale))
+        self.links = parse_urdf(urdf_from_spec(scaled), {PALM_MESH_FILE: palm_mesh(scaled)})
         by_joint = {link.joint: link for link in self.links if link.revolute}
         missing = [name for name in JOINT_NAMES if name not in by_joint]
         if missing or len(by_joint) != len(JOINT_NAMES):

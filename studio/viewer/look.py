@@ -7,12 +7,17 @@ the way. viser 1.1.1 has no call that hides it, so per client:
 * one hidden GUI element: with any GUI of its own, viser shows that GUI instead of its
   server controls (websocket URL, Save Canvas, ...; they stay behind the panel's settings
   button), so the panel is just a one-line handle showing :data:`PANEL_LABEL`;
-* ``main_panel.minimize()``: on a view >= 576 px wide the floating panel is a title bar. On a
-  narrower view (the page's iframe) viser always shows a bottom sheet, here a 3.5 em strip
-  at the bottom right, which the camera framing leaves room for (:data:`BOTTOM_MARGIN`);
+* ``main_panel.dock_right()`` and ``minimize()``: on a view >= 576 px wide the panel is a
+  36 px rail at the right edge, beside the 3D view (the canvas is narrowed, nothing is
+  covered). On a narrower view viser 1.1.1 always shows its mobile bottom sheet, a 3.5 em
+  (:data:`VISER_SHEET_PX`) strip at the bottom, which no server call hides: the page makes
+  its iframe that much taller than the box that shows it, so the strip lies below the
+  visible part, and the camera keeps the hand out of that strip
+  (:func:`client_bottom_margin`);
 * the client's own "software WebGL" notice is dismissed (:func:`dismiss_notification`);
 * the camera frames the hand (open to closed) for the client's own aspect ratio
-  (:func:`studio.viewer.framing.frame_hand`).
+  (:func:`studio.viewer.framing.frame_hand`); when an object is shown it frames hand and
+  object from the side where neither hides the other (:func:`scene_camera`).
 
 The shared server scene gets a light background, a small faint grid below the wrist and the
 initial camera (also viser's "Reset View"), framed for the page's ~380 x 260 px iframe.
@@ -29,18 +34,32 @@ redraws once a second) from ~130 to ~50 ms of CPU, and the page's slider-to-plot
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
 
-from studio.viewer.framing import CameraPose, frame_hand, hand_corners
+from studio.viewer.framing import (
+    CameraPose,
+    best_direction,
+    frame_hand,
+    frame_scene,
+    hand_corners,
+    hand_points,
+    object_points,
+    surface_samples,
+)
 from studio.viewer.hand_layout import HandLayout
+from studio.viewer.objects import ObjectView
 from studio.viewer.viser_access import dismiss_notification
 
 PAGE_ASPECT = 380.0 / 260.0
 """Width / height of the page's iframe: the initial camera and "Reset View" frame for it."""
-BOTTOM_MARGIN = 0.18
-"""Fraction of the view height kept free at the bottom (viser's strip on narrow views)."""
+VISER_SHEET_PX = 56
+"""Height of viser's mobile bottom sheet (3.5 em at 16 px) [CSS px]: the page's iframe is
+this much taller than its visible box (``frontend_static/style.css``, ``--viser-sheet``)."""
+BOTTOM_MARGIN = VISER_SHEET_PX / (260.0 + VISER_SHEET_PX)
+"""Fraction of the view height kept free at the bottom for the page's ~260 px tall box."""
 THEME = {
     "dark_mode": False,
     "show_logo": False,
@@ -81,9 +100,42 @@ def background_image(rows: int = 64) -> np.ndarray:
     return np.repeat(np.round(column).astype(np.uint8)[:, None, :], 2, axis=1)
 
 
-def page_camera(layout: HandLayout, aspect: float) -> CameraPose:
-    """The framed camera for a view of ``aspect``, leaving :data:`BOTTOM_MARGIN` free."""
-    return frame_hand(layout, aspect, bottom_margin=BOTTOM_MARGIN)
+def page_camera(
+    layout: HandLayout, aspect: float, bottom_margin: float = BOTTOM_MARGIN
+) -> CameraPose:
+    """The framed camera for a view of ``aspect``, leaving ``bottom_margin`` free."""
+    return frame_hand(layout, aspect, bottom_margin=bottom_margin)
+
+
+@lru_cache(maxsize=64)
+def _object_direction(layout: HandLayout, view: ObjectView) -> tuple[float, float, float]:
+    from studio.objects.catalogue import catalogue
+
+    grasp = catalogue().grasp(view.label)
+    hand = hand_points(layout, grasp.final_posture, surface_samples)
+    d = best_direction(hand, object_points(view, surface_samples))
+    return (float(d[0]), float(d[1]), float(d[2]))
+
+
+def scene_camera(
+    layout: HandLayout, aspect: float, view: ObjectView | None, bottom_margin: float = BOTTOM_MARGIN
+) -> CameraPose:
+    """The camera for the hand alone (:func:`page_camera`) or with the placed object of a
+    grasp: seen from where neither hides the other (computed once per grasp, ~0.5 s), the
+    hand at the grasp's pre-grasp and final postures and the object all in view."""
+    if view is None:
+        return page_camera(layout, aspect, bottom_margin)
+    from studio.objects.catalogue import catalogue
+
+    grasp = catalogue().grasp(view.label)
+    return frame_scene(
+        layout,
+        aspect,
+        view,
+        postures=(grasp.pregrasp_posture, grasp.final_posture),
+        bottom_margin=bottom_margin,
+        direction=np.asarray(_object_direction(layout, view)),
+    )
 
 
 def configure_scene(server: Any, layout: HandLayout) -> CameraPose:
@@ -112,19 +164,33 @@ def client_aspect(client: Any) -> float:
     return width / height
 
 
-def configure_client(client: Any, layout: HandLayout) -> CameraPose:
+def client_bottom_margin(client: Any) -> float:
+    """Share of a client's canvas height the page hides below its box (:data:`VISER_SHEET_PX`)."""
+    height = int(client.camera.image_height)
+    if height <= MIN_CAMERA_PIXELS:
+        return BOTTOM_MARGIN
+    return min(0.4, VISER_SHEET_PX / height)
+
+
+def configure_client(client: Any, layout: HandLayout, view: ObjectView | None = None) -> CameraPose:
     """Theme, panel and camera of one viser client (call when it connects); its camera."""
     gui = client.gui
     gui.configure_theme(**THEME)
     gui.add_html("", visible=False)  # some GUI of our own: viser then hides its server controls
     gui.set_panel_label(PANEL_LABEL)
+    gui.main_panel.dock_right()  # on a wide view: a rail beside the canvas once minimised
     gui.main_panel.minimize()
     dismiss_notification(client, "webgl-software-rendering")
-    pose = page_camera(layout, client_aspect(client))
+    client.camera.min_orbit_distance, client.camera.max_orbit_distance = ORBIT_DISTANCE
+    return frame_client(client, layout, view)
+
+
+def frame_client(client: Any, layout: HandLayout, view: ObjectView | None) -> CameraPose:
+    """Point a client's camera at the hand (and ``view``'s object) for its canvas; the pose."""
+    pose = scene_camera(layout, client_aspect(client), view, client_bottom_margin(client))
     camera = client.camera
     camera.fov = pose.fov
     camera.up_direction = pose.up
     camera.position = pose.position
     camera.look_at = pose.look_at
-    camera.min_orbit_distance, camera.max_orbit_distance = ORBIT_DISTANCE
     return pose

@@ -28,7 +28,7 @@ from studio.viewer.client_scene import ClientHand
 from studio.viewer.errors import ViewerError
 from studio.viewer.hand_layout import HandLayout
 from studio.viewer.latest import LatestPostures
-from studio.viewer.look import configure_client, configure_scene
+from studio.viewer.look import configure_client, configure_scene, frame_client
 from studio.viewer.objects import check_label, object_view
 from studio.viewer.sessions import (
     PATH_PREFIX,
@@ -194,8 +194,10 @@ class HandViewer:
                 with self._lock:
                     self.refused += 1
                 return
-        configure_client(client, self.layout)
         session = session_from_path(path)
+        with self._lock:
+            known = self._sessions.get(session) if session is not None else None
+        configure_client(client, self.layout, known.object_view if known is not None else None)
         hand = ClientHand(client, self.layout)
         if session is None:
             log.warning("viser client %s: no session in path %r", client.client_id, path)
@@ -294,7 +296,9 @@ class HandViewer:
                 return False
             view.object_seq = max(view.object_seq, seq)
             for hand in self._hands_of(view):
-                hand.show_object(shown)
+                if hand.object != shown:
+                    hand.show_object(shown)
+                    frame_client(hand.client, self.layout, shown)  # neither hides the other
             view.object, view.object_view = label, shown
             return True
 
