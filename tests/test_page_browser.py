@@ -885,3 +885,57 @@ def test_keyboard_order_tabs_pattern_and_names(page):
     assert page.get_by_label("File to classify").count() == 1
     assert page.get_by_label("Files to add").count() == 1
     assert not page.errors, page.errors
+
+
+VISER_PANEL = """(label) => {
+  // viser's own panel: the element showing its label, up to the fixed bottom sheet (narrow
+  // views) or the docked rail (wide views)
+  const leaves = [...document.querySelectorAll('body *')]
+    .filter(e => e.children.length === 0 && (e.textContent || '').includes(label));
+  if (!leaves.length) return null;
+  let box = leaves[0];
+  for (let a = leaves[0]; a; a = a.parentElement) {
+    if (getComputedStyle(a).position === 'fixed') { box = a; break; }
+  }
+  const r = box.getBoundingClientRect();
+  return {sheet: box !== leaves[0], top: r.top, bottom: r.bottom, left: r.left, right: r.right,
+          width: innerWidth, height: innerHeight};
+}"""
+
+
+@pytest.mark.parametrize("size", [(1440, 900), (2400, 1300)], ids=["narrow-viewer", "wide-viewer"])
+def test_viser_panel_stays_out_of_the_3d_view(browser, server, size):
+    """The 3D view shows the hand, not viser's control panel: on the page's narrow iframe
+    viser's bottom sheet lies below the box that shows the iframe (clipped away); on a wide
+    one the panel is a slim rail at the right edge, beside the canvas."""
+    from studio.viewer.look import PANEL_LABEL
+
+    width, height = size
+    context = studio_context(browser, viewport={"width": width, "height": height})
+    pg = context.new_page()
+    pg.goto(server.url + "/")
+    pg.wait_for_function("window.studio && window.studio.ready === true", timeout=30_000)
+    wait_viewer_client(pg)
+    pg.wait_for_timeout(1500)  # viser lays its panel out once the first messages are in
+    frame = next(f for f in pg.frames if f != pg.main_frame and "/studio/" in f.url)
+    iframe = pg.locator("#viewer").bounding_box()
+    shown = pg.locator(".viewer-box").bounding_box()
+    visible_bottom = shown["y"] + shown["height"]
+
+    def out_of_the_way(panel) -> bool:
+        if panel is None:
+            return False
+        if panel["sheet"]:  # narrow: the sheet starts at or below the box's bottom edge
+            return panel["width"] < 576 and iframe["y"] + panel["top"] >= visible_bottom - 1.0
+        # wide: a rail at the right edge, at most ~40 px of the view
+        return panel["width"] >= 576 and panel["left"] >= panel["width"] - 40
+
+    deadline = time.monotonic() + 10.0  # viser animates its panel into place
+    while not out_of_the_way(panel := frame.evaluate(VISER_PANEL, PANEL_LABEL)):
+        if time.monotonic() > deadline:
+            raise AssertionError(f"viser's panel in the view: {panel}, {iframe}, {shown}")
+        pg.wait_for_timeout(200)
+    assert panel["sheet"] == (width < 2000)  # the page's narrow and wide viewer boxes
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    pg.locator(".viewer-box").screenshot(path=str(ARTIFACTS / f"viewer-{width}x{height}.png"))
+    context.close()
