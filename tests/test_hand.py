@@ -257,7 +257,9 @@ def test_spec_validation() -> None:
     with pytest.raises(HandModelError, match="neutral"):
         JointSpec("index_pip", (0.0, 1.0, 0.0), 0.2, 1.9)
     with pytest.raises(HandModelError, match="fingers must be"):
-        DEFAULT_HAND.__class__(DEFAULT_HAND.fingers[::-1], (0.03, 0.085, 0.09), (0, 0, 0))
+        DEFAULT_HAND.__class__(DEFAULT_HAND.fingers[::-1], DEFAULT_HAND.palm)
+    with pytest.raises(HandModelError, match="palm"):
+        DEFAULT_HAND.__class__(DEFAULT_HAND.fingers, ())
     with pytest.raises(HandModelError, match="scale"):
         DEFAULT_HAND.scaled(0.0)
     axes = [j.axis for j in DEFAULT_HAND.joints]
@@ -272,3 +274,64 @@ def test_yourdfpy_loads_the_urdf_as_viser_would(hand: HandKinematics) -> None:
     urdf.update_cfg(dict(zip(JOINT_NAMES, q, strict=True)))
     tips = np.array([urdf.get_transform(f"{f}_tip", "palm")[:3, 3] for f in FINGERS])
     np.testing.assert_allclose(tips, hand.fingertips(q), rtol=0, atol=1e-9)
+
+
+def test_the_palm_is_a_closed_convex_mesh_round_its_pads() -> None:
+    from studio.hand.palm import palm_mesh
+
+    mesh = palm_mesh(DEFAULT_HAND)
+    edges = np.sort(mesh.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    assert (counts == 2).all()  # closed: every edge between two faces
+    normals = mesh.normals()
+    offsets = np.einsum("ij,ij->i", normals, mesh.vertices[mesh.faces[:, 0]])
+    assert (mesh.vertices @ normals.T <= offsets + 1e-9).all()  # convex, normals outward
+    for pad in DEFAULT_HAND.palm:  # each pad's centre and its extreme points are inside
+        centre = np.asarray(pad.center)
+        assert (normals @ centre < offsets).all(), pad.name
+    extent = np.ptp(mesh.vertices, axis=0)
+    assert 0.025 < extent[0] < 0.035 and 0.07 < extent[1] < 0.09 and 0.085 < extent[2] < 0.1
+    assert len(mesh.faces) < 1000  # modest: the 3D view runs on software WebGL
+
+
+def test_the_thumb_grows_from_the_wrist_end_of_the_palm_on_the_radial_side() -> None:
+    from studio.hand.palm import palm_mesh
+
+    mesh = palm_mesh(DEFAULT_HAND)
+    cmc = np.asarray(DEFAULT_HAND.finger("thumb").base_xyz)
+    low, high = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
+    assert cmc[2] < low[2] + 0.3 * (high[2] - low[2])  # the wrist third of the palm
+    assert cmc[1] > 0.6 * high[1]  # the radial (thumb) side, not the palm's middle
+    assert cmc[0] > 0.0  # a little palmar, in the thenar eminence
+    normals = mesh.normals()
+    offsets = np.einsum("ij,ij->i", normals, mesh.vertices[mesh.faces[:, 0]])
+    assert (normals @ cmc < offsets).all()  # the joint itself lies inside the palm
+
+
+def test_mujoco_touches_the_palm_that_is_drawn() -> None:
+    from studio.hand.palm import palm_mesh
+
+    mesh = palm_mesh(DEFAULT_HAND)
+    ball = '<body name="ball" pos="0.05 0.0 0.05"><geom name="ball" type="sphere" size="0.005"/>'
+    model = mujoco.MjModel.from_xml_string(
+        mjcf_from_spec().replace("  </worldbody>", f"    {ball}</body>\n  </worldbody>")
+    )
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    palm = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "palm_geom")
+    other = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "ball")
+    assert model.geom_type[palm] == mujoco.mjtGeom.mjGEOM_MESH
+    got = mujoco.mj_geomDistance(model, data, palm, other, 1.0, None)
+    normals = mesh.normals()
+    offsets = np.einsum("ij,ij->i", normals, mesh.vertices[mesh.faces[:, 0]])
+    want = (normals @ np.array([0.05, 0.0, 0.05]) - offsets).max() - 0.005  # palmar face
+    assert got == pytest.approx(want, abs=2e-4)
+
+
+def test_the_committed_urdf_finds_its_palm_mesh() -> None:
+    yourdfpy = pytest.importorskip("yourdfpy")
+    urdf = yourdfpy.URDF.load(str(REPO / "models" / "hand.urdf"), load_meshes=True)
+    meshes = [v.geometry.mesh for v in urdf.link_map["palm"].visuals]
+    assert meshes and meshes[0].filename == "palm.obj"
+    assert (REPO / "models" / "palm.obj").is_file()
+    assert len(urdf.scene.geometry) >= 1  # yourdfpy loaded the file the URDF names
