@@ -3,6 +3,8 @@
 Run: ``.venv/bin/python benchmarks/bench_viewer.py [SECONDS] [RATE_HZ]`` (default 10 s at
 60 Hz). Prints plain numbers:
 
+0. What the 3D view draws for the hand: triangles per part kind and in all (software WebGL
+   on two cores draws every one of them at each frame).
 1. Time to apply one posture with ``HandViewer.set_posture`` (one batched orientation
    computation, 20 frame updates per client inside ``client.atomic()``), median and p95,
    with 0 and 1 viser clients.
@@ -235,9 +237,33 @@ def bench_stream(seconds: float, rate: float) -> None:
     print(f"viser client behind newest sent [postures]: {spread(behind)}")
 
 
+def hand_triangles() -> dict[str, int]:
+    """Triangles the viewer sends for the hand, per visual shape (as ``add_visual`` draws
+    them: capsules and spheres as :func:`capsule_mesh`, the palm as its mesh)."""
+    from studio.viewer.hand_layout import HandLayout
+    from studio.viewer.meshes import capsule_mesh
+
+    out: dict[str, int] = {}
+    for link in HandLayout().links:
+        for visual in link.visuals:
+            if visual.shape == "mesh" and visual.mesh is not None:
+                n = len(visual.mesh.faces)
+            elif visual.shape in ("capsule", "sphere"):
+                n = len(capsule_mesh(visual.size[0], 0.0)[1])
+            elif visual.shape == "cylinder":
+                n = 4 * 32  # viser's default: 32 segments, sides and caps
+            else:
+                n = 12
+            out[visual.shape] = out.get(visual.shape, 0) + n
+    return out
+
+
 def main() -> None:
     seconds = float(sys.argv[1]) if len(sys.argv) > 1 else 10.0
     rate = float(sys.argv[2]) if len(sys.argv) > 2 else 60.0
+    triangles = hand_triangles()
+    parts = ", ".join(f"{shape} {n}" for shape, n in sorted(triangles.items()))
+    print(f"hand triangles drawn: {sum(triangles.values())} ({parts})")
     bench_apply()
     bench_stream(seconds, rate)
 
