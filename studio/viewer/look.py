@@ -108,7 +108,9 @@ def page_camera(
 
 
 @lru_cache(maxsize=64)
-def _object_direction(layout: HandLayout, view: ObjectView) -> tuple[float, float, float]:
+def object_direction(layout: HandLayout, view: ObjectView) -> tuple[float, float, float]:
+    """The view direction (unit, hand -> camera) for the hand holding ``view``'s object,
+    from where they hide each other least (:func:`best_direction`; ~0.5 s, then cached)."""
     from studio.objects.catalogue import catalogue
 
     grasp = catalogue().grasp(view.label)
@@ -134,7 +136,7 @@ def scene_camera(
         view,
         postures=(grasp.pregrasp_posture, grasp.final_posture),
         bottom_margin=bottom_margin,
-        direction=np.asarray(_object_direction(layout, view)),
+        direction=np.asarray(object_direction(layout, view)),
     )
 
 

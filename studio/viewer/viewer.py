@@ -28,7 +28,7 @@ from studio.viewer.client_scene import ClientHand
 from studio.viewer.errors import ViewerError
 from studio.viewer.hand_layout import HandLayout
 from studio.viewer.latest import LatestPostures
-from studio.viewer.look import configure_client, configure_scene, frame_client
+from studio.viewer.look import configure_client, configure_scene, frame_client, object_direction
 from studio.viewer.objects import check_label, object_view
 from studio.viewer.sessions import (
     PATH_PREFIX,
@@ -290,6 +290,8 @@ class HandViewer:
             seq = self._object_seq
             self._session(session).object_seq = seq
         shown = object_view(label, self.scale) if label is not None else None
+        if shown is not None:
+            object_direction(self.layout, shown)  # the camera's view, before any lock
         view = self._session(session)  # looked up again: it may have been evicted meanwhile
         with view.lock:
             if seq < view.object_seq:
