@@ -27,8 +27,10 @@ const studio = {
   viewerShown: null, // {clients, ms} once the viewer's iframe is shown
 };
 window.studio = studio;
-/** The plots' axis labels, [x, y] per subplot (for the tests: Bokeh draws them on a canvas). */
-studio.axisLabels = () => (ctx.grid ? ctx.grid.cells.map((c) => [[...c.fig.xaxis][0].axis_label, [...c.fig.yaxis][0].axis_label]) : []);
+/** The plots' axis labels, [x, y] per subplot (for the tests: they are drawn on a canvas). */
+studio.axisLabels = () => (ctx.grid ? ctx.grid.axisLabels() : []);
+/** What the plots draw (ranges, originals, model, the highlighted recording): plots.js state(). */
+studio.plotState = () => (ctx.grid ? ctx.grid.state() : null);
 
 // ------------------------------------------------------------------ shared page state
 const ctx = {
@@ -308,16 +310,16 @@ async function runFit(job) {
   // assign the new data (synchronously), then let the next fit go while this one paints
   const plot = resp.plot;
   if (plot.originals) {
-    ctx.grid.setOriginals(plot);
+    ctx.grid.setOriginals(plot, resp.recording_ids);
     fit.drawnKey = key;
     ctx.nSteps = plot.steps.length;
   }
   const counts = ctx.grid.setModel(plot);
   if (pending) runFit(pending);
   const tApplied = performance.now();
-  // the page's own DOM changes wait for the paint (they would force a style recalc inside
-  // Bokeh's paint otherwise); done = two animation frames after the data and BokehJS painted
-  await Promise.all([afterPaint(), ctx.grid.painted(Boolean(plot.originals))]);
+  // the page's own DOM changes wait for the paint; done = two animation frames after the
+  // data was drawn on the plots' canvases
+  await Promise.all([afterPaint(), ctx.grid.painted()]);
   const done = performance.now();
   ctx.grid.markCentres(counts);
   if ($("fit-busy").hidden === fit.inFlight) $("fit-busy").hidden = !fit.inFlight;
@@ -1163,11 +1165,6 @@ async function main() {
   initTabs();
   initIntro();
   applyHelp();
-  if (!window.Bokeh || !window.Bokeh.Plotting) {
-    setStatus("BokehJS did not load (/vendor/bokeh.min.js, /vendor/bokeh-api.min.js): the plots cannot be drawn", "error");
-    return;
-  }
-  if (Bokeh.set_log_level) Bokeh.set_log_level("warn");
   ctx.grid = new PlotGrid($("plots"), plotSize());
   initLayout();
   ctx.timeline = new ReplayTimeline($("replay-plot"));
@@ -1181,6 +1178,7 @@ async function main() {
     },
   });
   ctx.player.onModeChange = (mode) => { if (mode === "recording") loadRecordingSource(); };
+  ctx.player.onPlayed = (id) => ctx.grid.setHighlight(id); // the played recording, highlighted
   initControls();
 
   let forked = null;

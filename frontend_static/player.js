@@ -134,6 +134,8 @@ export class Player {
     this.marks = [];
     this.scrubbing = false;
     this.onModeChange = null;
+    this.onPlayed = null; // (recording id | null) => void: the recording being played, if any
+    this.playedId = undefined;
     this._tick = this._tick.bind(this);
     this._wire();
     this.showButtons();
@@ -208,6 +210,7 @@ export class Player {
     this.sources[mode] = src;
     if (note) this.notes[mode] = note;
     if (mode === "replay") this._updateObject();
+    this._announcePlayed();
     if (mode === this.state.mode) {
       this.hint = 0;
       this.dirty = true;
@@ -228,9 +231,23 @@ export class Player {
     this._updateObject();
     this._placeMarks();
     if (this.onModeChange) this.onModeChange(mode);
+    this._announcePlayed();
     this.dirty = true;
     this._schedule();
     this._readout();
+  }
+
+  /** The recording being played (in recording mode, once loaded), else null. */
+  playedRecording() {
+    const src = this.sources.recording;
+    return this.state.mode === "recording" && src && src.id ? src.id : null;
+  }
+
+  _announcePlayed() {
+    const id = this.playedRecording();
+    if (id === this.playedId) return;
+    this.playedId = id;
+    if (this.onPlayed) this.onPlayed(id);
   }
 
   /** Contact marks on the scrub bar (shown in replay mode): [{x, color, title}]. */

@@ -1,48 +1,36 @@
-// The original-vs-model grid (5 fingers x 3 coordinates, BokehJS) and the replay timeline.
+// The original-vs-model grid (5 fingers x 3 coordinates) and the replay timeline, drawn with
+// the canvas 2D context (canvas_plot.js): one <canvas> per subplot.
 //
-// Figures are built once; a refit only assigns `source.data` (typed arrays). Every subplot has
-// a fixed frame size, so the plot-area pixel geometry is known and the playback cursor is an
-// absolutely positioned HTML line moved with a CSS transform (no Bokeh redraw).
+// A subplot's canvas keeps a cached base layer (axes, labels, the originals: redrawn only when
+// the selection, the played recording or the size changes) and draws the model and its time
+// centres over it, so a refit redraws 15 small canvases once, in one animation frame. The
+// playback cursor is an absolutely positioned HTML line moved with a CSS transform (no
+// canvas redraw).
+
+import { CanvasFigure, tracePath } from "./canvas_plot.js";
 
 export const FINGERS = ["index", "middle", "ring", "pinkie", "thumb"];
 export const COORDS = ["x", "y", "z"];
 const RED = "#d62728";
+const PLAYED = "#7f1010"; // the recording being played, among the other demonstrations
 const BLUE = "#1f4fbf";
 const MM = 1000; // the API's metres, plotted in millimetres
-// the figures' minimum borders around the plot area (the axis labels need the left and bottom)
+// each subplot's borders around its plot area [px]: tick labels and axis labels
 export const BORDER = { left: 58, right: 10, top: 6, bottom: 34 };
+const CELL_BORDER = 2; // px, the .plot cell's own 1 px border on both sides (style.css)
 
 /** Resolve after the paint that follows the current frame: two requestAnimationFrames. */
 export function afterPaint() {
   return new Promise((resolve) => requestAnimationFrame(() => requestAnimationFrame(resolve)));
 }
 
-function styleFigure(fig) {
-  for (const axis of [...fig.xaxis, ...fig.yaxis]) {
-    axis.major_label_text_font_size = "9px";
-    axis.axis_label_text_font_size = "10px";
-    axis.axis_label_text_font_style = "normal";
-    axis.axis_label_text_color = "#3b4652";
-    axis.axis_label_standoff = 2;
-    axis.axis_line_color = "#9aa3ad";
-    axis.major_tick_line_color = "#9aa3ad";
-    axis.minor_tick_line_color = null;
-    axis.major_label_text_color = "#4a5560";
-    axis.ticker.desired_num_ticks = 4;
-  }
-  for (const grid of [...fig.xgrid, ...fig.ygrid]) grid.grid_line_color = "#edf0f3";
-  fig.outline_line_color = "#d5dae0";
-}
-
 /** The x axis label: the normalised time steps 1..N. */
 const xLabel = (n) => `time step (1..${n})`;
 
-function frameBox(view, fallback) {
-  try {
-    const bb = view.frame.bbox;
-    if (bb && bb.width > 0) return { left: bb.left, top: bb.top, width: bb.width, height: bb.height };
-  } catch (_) { /* older BokehJS: use the configured borders */ }
-  return fallback;
+/** The page's font family (the canvas text matches the page's). */
+function pageFont() {
+  const family = getComputedStyle(document.body).fontFamily;
+  return family || "sans-serif";
 }
 
 /** A flat Float64Array of column k of a nested (n, 3) list, scaled. */
@@ -51,6 +39,60 @@ function column(rows, k, scale) {
   const out = new Float64Array(n);
   for (let i = 0; i < n; i++) out[i] = rows[i][k] * scale;
   return out;
+}
+
+/** Draw the originals of a subplot: the others faint, the played one (index `hi`) on top. */
+function drawOriginals(ctx, fig, steps, ys, hi) {
+  ctx.lineJoin = "round";
+  ctx.lineWidth = 1;
+  ctx.strokeStyle = RED;
+  ctx.globalAlpha = hi >= 0 ? 0.3 : 0.45;
+  // one path per demonstration: overlapping translucent lines darken as Bokeh's did
+  for (let d = 0; d < ys.length; d++) {
+    if (d === hi) continue;
+    ctx.beginPath();
+    tracePath(ctx, fig, steps, ys[d]);
+    ctx.stroke();
+  }
+  ctx.globalAlpha = 1;
+  if (hi >= 0 && hi < ys.length) {
+    ctx.lineWidth = 2;
+    ctx.strokeStyle = PLAYED;
+    ctx.beginPath();
+    tracePath(ctx, fig, steps, ys[hi]);
+    ctx.stroke();
+  }
+}
+
+/** Draw the model curve and its time centres (a circle on the curve, a dash at the bottom). */
+function drawModel(ctx, fig, grid, y, cx, cy, tickY) {
+  ctx.lineJoin = "round";
+  ctx.lineWidth = 2.2;
+  ctx.strokeStyle = BLUE;
+  ctx.beginPath();
+  tracePath(ctx, fig, grid, y);
+  ctx.stroke();
+  const c = cx.length;
+  if (!c) return;
+  ctx.lineWidth = 1.6;
+  const ty = fig.sy(tickY);
+  ctx.beginPath();
+  for (let i = 0; i < c; i++) {
+    const px = fig.sx(cx[i]);
+    ctx.moveTo(px, ty - 4.5);
+    ctx.lineTo(px, ty + 4.5);
+  }
+  ctx.stroke();
+  ctx.fillStyle = "#ffffff";
+  ctx.beginPath();
+  for (let i = 0; i < c; i++) {
+    const px = fig.sx(cx[i]);
+    const py = fig.sy(cy[i]);
+    ctx.moveTo(px + 3, py);
+    ctx.arc(px, py, 3, 0, 2 * Math.PI);
+  }
+  ctx.fill();
+  ctx.stroke();
 }
 
 export class PlotGrid {
@@ -62,19 +104,25 @@ export class PlotGrid {
     this.container = container;
     this.frameWidth = size.frameWidth;
     this.frameHeight = size.frameHeight;
-    this.cells = []; // index f*3+k: {el, cursor, box, x_range, y_range, orig, model, centres}
+    this.cells = []; // index f*3+k: {el, host, cursor, fig, ys, model, cx, cy, tickY}
     this.grid = null; // Float64Array of the model's abscissa (shared by the 15 model lines)
     this.steps = null;
+    this.recordingIds = []; // the originals' recordings, in their order
+    this.highlight = null; // the recording drawn as the played one (null: none)
     this.xStart = 1;
     this.xEnd = 33;
     this.cursorX = 1;
+    this.nSteps = 33;
+    this.frameRequest = 0;
+    this.drawn = null; // resolves when the pending draw has run
+    this.resolveDrawn = null;
+    this.draws = 0;
   }
 
-  /** Build the 15 figures (once) and measure their frames. */
+  /** Build the 15 subplots (once). */
   async build() {
-    const P = Bokeh.Plotting;
+    const font = pageFont();
     const frag = document.createDocumentFragment();
-    const shows = [];
     for (let f = 0; f < FINGERS.length; f++) {
       const row = document.createElement("div");
       row.className = "plots-row";
@@ -91,164 +139,105 @@ export class PlotGrid {
         el.dataset.centres = "0";
         const host = document.createElement("div");
         host.className = "plot-host";
-        const overHost = document.createElement("div");
-        overHost.className = "plot-overlay";
         const cursor = document.createElement("div");
         cursor.className = "cursor";
-        el.append(host, overHost, cursor);
+        const fig = new CanvasFigure({
+          border: BORDER, xLabel: xLabel(this.nSteps), yLabel: `${FINGERS[f]} ${COORDS[k]} [mm]`, font,
+        });
+        fig.setFrame(this.frameWidth, this.frameHeight);
+        fig.setRanges({ start: this.xStart, end: this.xEnd }, { start: 0, end: 1 });
+        const cell = { el, host, cursor, fig, ys: [], model: null, cx: null, cy: null, tickY: 0 };
+        fig.drawBaseData = (ctx, fg) => {
+          if (this.steps) drawOriginals(ctx, fg, this.steps, cell.ys, this._highlightIndex());
+        };
+        this._describe(cell, f, k);
+        host.appendChild(fig.canvas);
+        el.append(host, cursor);
         row.appendChild(el);
-
-        // base figure: axes, grid and the originals (repainted only when the selection changes)
-        const x_range = new Bokeh.Range1d({ start: this.xStart, end: this.xEnd });
-        const y_range = new Bokeh.Range1d({ start: 0, end: 1 });
-        const fig = P.figure({
-          frame_width: this.frameWidth,
-          frame_height: this.frameHeight,
-          min_border_left: BORDER.left,
-          min_border_right: BORDER.right,
-          min_border_top: BORDER.top,
-          min_border_bottom: BORDER.bottom,
-          x_range,
-          y_range,
-          x_axis_label: xLabel(33),
-          y_axis_label: `${FINGERS[f]} ${COORDS[k]} [mm]`,
-          title: null,
-          tools: "",
-          toolbar_location: null,
-          background_fill_color: "#ffffff",
-          border_fill_color: null,
-        });
-        styleFigure(fig);
-        const orig = new Bokeh.ColumnDataSource({ data: { xs: [], ys: [] } });
-        fig.multi_line({ xs: { field: "xs" }, ys: { field: "ys" }, source: orig,
-          line_color: RED, line_alpha: 0.45, line_width: 1 });
-        // overlay figure over the base's frame: the model and its time centres, no axes, so a
-        // refit repaints only three small glyphs per subplot
-        const ox_range = new Bokeh.Range1d({ start: this.xStart, end: this.xEnd });
-        const oy_range = new Bokeh.Range1d({ start: 0, end: 1 });
-        const over = P.figure({
-          frame_width: this.frameWidth,
-          frame_height: this.frameHeight,
-          min_border: 0, min_border_left: 0, min_border_right: 0, min_border_top: 0, min_border_bottom: 0,
-          x_range: ox_range,
-          y_range: oy_range,
-          x_axis_type: null,
-          y_axis_type: null,
-          title: null,
-          tools: "",
-          toolbar_location: null,
-          background_fill_color: null,
-          border_fill_color: null,
-          outline_line_color: null,
-        });
-        const model = new Bokeh.ColumnDataSource({ data: { x: [], y: [] } });
-        // one scatter for both marks of a time centre: a circle on the curve (first c rows) and
-        // a vertical dash at the bottom of the frame (last c rows)
-        const centres = new Bokeh.ColumnDataSource({ data: { x: [], y: [], marker: [], angle: [], size: [] } });
-        over.line({ x: { field: "x" }, y: { field: "y" }, source: model,
-          line_color: BLUE, line_width: 2.2 });
-        over.scatter({ x: { field: "x" }, y: { field: "y" }, source: centres,
-          marker: { field: "marker" }, angle: { field: "angle" }, size: { field: "size" },
-          fill_color: "#ffffff", line_color: BLUE, line_width: 1.6 });
-        const cell = { el, host, overHost, cursor, fig, over, x_range, y_range, ox_range, oy_range,
-          orig, model, centres, box: null };
         this.cells.push(cell);
-        shows.push([fig, host, cell, "view"], [over, overHost, cell, "overView"]);
       }
       frag.appendChild(row);
     }
     this.container.replaceChildren(frag);
     this.container.classList.remove("loading");
-    await Promise.all(shows.map(async ([fig, host, cell, key]) => {
-      cell[key] = await P.show(fig, host);
-    }));
-    await afterPaint();
-    this.unfocusable();
+    this._watchPixelRatio();
     this.measure();
+    this.requestDraw();
+    await this.painted();
   }
 
-  /** Take the figures' drawing areas out of the tab order: they offer nothing to do by key. */
-  unfocusable() {
-    const out = (root) => {
-      for (const el of root.querySelectorAll("[tabindex], canvas")) {
-        if (el.getAttribute("tabindex") !== "-1") el.setAttribute("tabindex", "-1");
-      }
-      for (const el of root.querySelectorAll("*")) if (el.shadowRoot) out(el.shadowRoot);
-    };
-    out(this.container);
+  /** A text alternative for a subplot's canvas (screen readers). */
+  _describe(cell, f, k) {
+    const demos = cell.ys.length;
+    const hi = this._highlightIndex();
+    const played = hi >= 0 ? `, recording ${this.highlight} highlighted` : "";
+    cell.fig.canvas.setAttribute("aria-label", `${FINGERS[f]} fingertip ${COORDS[k]} [mm] over the `
+      + `normalised time steps: ${demos} demonstration${demos === 1 ? "" : "s"} and the model${played}`);
   }
+
+  /** Redraw the base layers when the device pixel ratio changes (zoom, another screen). */
+  _watchPixelRatio() {
+    const watch = () => {
+      const q = matchMedia(`(resolution: ${window.devicePixelRatio || 1}dppx)`);
+      q.addEventListener("change", () => { this.requestDraw(); watch(); }, { once: true });
+    };
+    watch();
+  }
+
+  /** The canvases take no keyboard focus (nothing to do by key); kept for the page's calls. */
+  unfocusable() {}
 
   /** The frames' widths and heights [px] now (plot area, what a resize sets). */
   get size() {
     return { frameWidth: this.frameWidth, frameHeight: this.frameHeight };
   }
 
-  /**
-   * The borders each subplot adds around its plot area [px], as drawn (the axis labels and
-   * tick labels decide them): {x, y}; the configured minimum borders before the first paint.
-   */
+  /** The borders each subplot adds around its plot area [px]: {x, y} (fixed). */
   chrome() {
-    const cell = this.cells[0];
-    if (cell && cell.el.offsetWidth > 0 && cell.box) {
-      return { x: cell.el.offsetWidth - this.frameWidth, y: cell.el.offsetHeight - this.frameHeight };
-    }
-    return { x: BORDER.left + BORDER.right + 2, y: BORDER.top + BORDER.bottom + 2 };
+    return { x: BORDER.left + BORDER.right + CELL_BORDER, y: BORDER.top + BORDER.bottom + CELL_BORDER };
   }
 
-  /**
-   * Give every subplot a new plot-area size (a resized window): the figures lay out again,
-   * then the frames are measured and the cursors placed. Resolves after the paint.
-   */
+  /** Give every subplot a new plot-area size (a resized window); drawn in the next frame. */
   async resize({ frameWidth, frameHeight }) {
     if (frameWidth === this.frameWidth && frameHeight === this.frameHeight) return false;
     this.frameWidth = frameWidth;
     this.frameHeight = frameHeight;
-    for (const cell of this.cells) {
-      cell.fig.setv({ frame_width: frameWidth, frame_height: frameHeight });
-      cell.over.setv({ frame_width: frameWidth, frame_height: frameHeight });
-    }
-    await Promise.all([this.painted(true), afterPaint()]);
-    await afterPaint();
-    this.unfocusable();
+    for (const cell of this.cells) cell.fig.setFrame(frameWidth, frameHeight);
     this.measure();
+    this.requestDraw();
+    await this.painted();
     return true;
   }
 
-  /** Read each subplot's frame (plot-area) box and place its cursor line. */
+  /** Place each subplot's cursor line over its plot area. */
   measure() {
-    const fallback = { left: BORDER.left, top: BORDER.top, width: this.frameWidth, height: this.frameHeight };
     for (const cell of this.cells) {
-      cell.box = frameBox(cell.view, fallback);
+      const box = cell.fig.box;
       const st = cell.cursor.style;
-      st.top = `${cell.box.top}px`;
-      st.height = `${cell.box.height}px`;
-      st.left = `${cell.box.left}px`;
-      const ov = cell.overHost.style;
-      ov.left = `${cell.box.left}px`;
-      ov.top = `${cell.box.top}px`;
+      st.top = `${box.top}px`;
+      st.height = `${box.height}px`;
+      st.left = `${box.left}px`;
     }
     this.moveCursor(this.cursorX);
   }
 
   /**
-   * New demonstrations: fix every subplot's ranges from the originals and draw them.
+   * New demonstrations: fix every subplot's ranges from the originals (drawn next frame).
    * @param plot the API's `plot` with `originals` (D, 5, N, 3) [m] and `steps` (N,)
+   * @param {string[]} [recordingIds]  the recordings of the D originals, in their order
    */
-  setOriginals(plot) {
+  setOriginals(plot, recordingIds = []) {
     const steps = Float64Array.from(plot.steps);
     this.steps = steps;
+    this.recordingIds = recordingIds.slice();
     const n = steps.length;
+    this.nSteps = n;
     this.xStart = steps[0] - 0.4;
     this.xEnd = steps[n - 1] + 0.4;
     const demos = plot.originals;
-    if (n !== this.labelledSteps) {
-      this.labelledSteps = n;
-      for (const cell of this.cells) for (const axis of cell.fig.xaxis) axis.axis_label = xLabel(n);
-    }
     for (let f = 0; f < FINGERS.length; f++) {
       for (let k = 0; k < COORDS.length; k++) {
         const cell = this.cells[f * 3 + k];
-        const xs = new Array(demos.length);
         const ys = new Array(demos.length);
         let lo = Infinity;
         let hi = -Infinity;
@@ -258,7 +247,6 @@ export class PlotGrid {
             if (y[i] < lo) lo = y[i];
             if (y[i] > hi) hi = y[i];
           }
-          xs[d] = steps;
           ys[d] = y;
         }
         if (!Number.isFinite(lo)) { lo = 0; hi = 1; }
@@ -268,19 +256,39 @@ export class PlotGrid {
         if (cell.el.title !== tip) cell.el.title = tip;
         const span = Math.max(hi - lo, 2); // at least 2 mm tall
         const mid = (hi + lo) / 2;
-        const yr = { start: mid - 0.62 * span, end: mid + 0.58 * span };
-        const xr = { start: this.xStart, end: this.xEnd };
-        cell.y_range.setv(yr);
-        cell.x_range.setv(xr);
-        cell.oy_range.setv(yr);
-        cell.ox_range.setv(xr);
-        cell.orig.data = { xs, ys };
+        cell.ys = ys;
+        cell.fig.setRanges({ start: this.xStart, end: this.xEnd },
+          { start: mid - 0.62 * span, end: mid + 0.58 * span });
+        cell.fig.setLabels(xLabel(n), cell.fig.yLabel);
+        this._describe(cell, f, k);
       }
     }
+    this.requestDraw();
   }
 
   /**
-   * A new model: its curves (5, G, 3) on the grid and its time centres (5, c).
+   * Draw the originals of `recordingId` as the recording being played (null: none).
+   * @returns {boolean} whether that recording is among the plotted originals
+   */
+  setHighlight(recordingId) {
+    const id = recordingId || null;
+    if (id !== this.highlight) {
+      this.highlight = id;
+      this.cells.forEach((cell, i) => {
+        cell.fig.baseDirty = true;
+        this._describe(cell, Math.floor(i / 3), i % 3);
+      });
+      this.requestDraw();
+    }
+    return this._highlightIndex() >= 0;
+  }
+
+  _highlightIndex() {
+    return this.highlight === null ? -1 : this.recordingIds.indexOf(this.highlight);
+  }
+
+  /**
+   * A new model: its curves (5, G, 3) on the grid and its time centres (5, c), drawn next frame.
    * @returns {number[]} the number of time centres drawn per finger
    */
   setModel(plot) {
@@ -301,60 +309,58 @@ export class PlotGrid {
       for (let k = 0; k < COORDS.length; k++) {
         const cell = this.cells[f * 3 + k];
         const y = column(curve, k, MM);
-        const cx = new Float64Array(2 * c);
-        const cy = new Float64Array(2 * c);
-        const lo = cell.y_range.start;
-        const tickY = lo + 0.035 * (cell.y_range.end - lo);
+        const cx = new Float64Array(c);
+        const cy = new Float64Array(c);
         for (let i = 0; i < c; i++) {
           const u = Math.min(Math.max((tc[i] - g0) * gscale, 0), G - 1);
           const j = Math.min(Math.floor(u), G - 2);
           const w = u - j;
           cx[i] = tc[i];
           cy[i] = y[j] * (1 - w) + y[j + 1] * w;
-          cx[c + i] = tc[i];
-          cy[c + i] = tickY;
         }
-        cell.model.data = { x: grid, y };
-        cell.centres.data = { x: cx, y: cy, ...this._marks(c) };
+        const yr = cell.fig.y;
+        cell.model = y;
+        cell.cx = cx;
+        cell.cy = cy;
+        cell.tickY = yr.start + 0.035 * (yr.end - yr.start);
       }
       counts.push(c);
     }
+    this.requestDraw();
     return counts;
   }
 
-  /**
-   * Resolves once BokehJS has finished its own asynchronous work for the data assigned so
-   * far (each view's `ready`: the promises the view awaits). This is no paint guarantee:
-   * Bokeh's paints are throttled (one per 1/60 s); the paint guarantee comes from
-   * afterPaint() (two animation frames), which the page awaits as well before it counts a
-   * redraw as done.
-   * @param {boolean} base  wait for the base figures too (new originals and ranges)
-   */
-  painted(base = false) {
-    const views = [];
-    for (const cell of this.cells) {
-      if (cell.overView) views.push(cell.overView.ready);
-      if (base && cell.view) views.push(cell.view.ready);
-    }
-    return Promise.all(views);
+  /** Draw every subplot in the next animation frame (coalesced). */
+  requestDraw() {
+    if (this.frameRequest) return;
+    if (!this.drawn) this.drawn = new Promise((resolve) => { this.resolveDrawn = resolve; });
+    this.frameRequest = requestAnimationFrame(() => this.drawNow());
   }
 
-  /** The constant columns of the time-centre marks for c centres (cached per c). */
-  _marks(c) {
-    this._markCache = this._markCache || new Map();
-    let m = this._markCache.get(c);
-    if (!m) {
-      const marker = new Array(2 * c);
-      const angle = new Float64Array(2 * c);
-      const size = new Float64Array(2 * c);
-      for (let i = 0; i < c; i++) {
-        marker[i] = "circle"; size[i] = 6;
-        marker[c + i] = "dash"; angle[c + i] = Math.PI / 2; size[c + i] = 9;
-      }
-      m = { marker, angle, size };
-      this._markCache.set(c, m);
+  /** Draw every subplot now (base layers where dirty, then the model over them). */
+  drawNow() {
+    if (this.frameRequest) cancelAnimationFrame(this.frameRequest);
+    this.frameRequest = 0;
+    const dpr = window.devicePixelRatio || 1;
+    for (const cell of this.cells) {
+      cell.fig.render(cell.model && this.grid
+        ? (ctx, fig) => drawModel(ctx, fig, this.grid, cell.model, cell.cx, cell.cy, cell.tickY)
+        : null, dpr);
     }
-    return m;
+    this.draws += 1;
+    const resolve = this.resolveDrawn;
+    this.drawn = null;
+    this.resolveDrawn = null;
+    if (resolve) resolve();
+  }
+
+  /**
+   * Resolves once the data assigned so far has been drawn on the canvases (the draw runs in
+   * an animation frame, so the paint of that frame follows). The page awaits afterPaint()
+   * as well before it counts a redraw as done.
+   */
+  painted() {
+    return this.drawn || Promise.resolve();
   }
 
   /** Mark each subplot with the number of time centres drawn (data-centres). */
@@ -371,17 +377,47 @@ export class PlotGrid {
   /** Move the playback cursor of every subplot to abscissa x (normalised step). */
   moveCursor(x) {
     this.cursorX = x;
-    const frac = (x - this.xStart) / (this.xEnd - this.xStart);
-    for (const cell of this.cells) {
-      if (!cell.box) continue;
-      const px = Math.min(Math.max(frac, 0), 1) * cell.box.width;
-      cell.cursor.style.transform = `translateX(${px.toFixed(1)}px)`;
-    }
+    const frac = Math.min(Math.max((x - this.xStart) / (this.xEnd - this.xStart), 0), 1);
+    const px = `translateX(${(frac * this.frameWidth).toFixed(1)}px)`;
+    for (const cell of this.cells) cell.cursor.style.transform = px;
+  }
+
+  /** [x label, y label] per subplot. */
+  axisLabels() {
+    return this.cells.map((c) => [c.fig.xLabel, c.fig.yLabel]);
+  }
+
+  /**
+   * What the plots show, for tests: per subplot its ranges, the originals drawn, the model's
+   * points and centres; the highlighted recording and its index among the originals.
+   */
+  state() {
+    return {
+      draws: this.draws,
+      highlight: this.highlight,
+      highlightIndex: this._highlightIndex(),
+      recordingIds: this.recordingIds.slice(),
+      frameWidth: this.frameWidth,
+      frameHeight: this.frameHeight,
+      pixelRatio: this.cells.length ? this.cells[0].fig.dpr : null,
+      cells: this.cells.map((c) => ({
+        finger: c.el.dataset.finger,
+        coord: c.el.dataset.coord,
+        x: { ...c.fig.x },
+        y: { ...c.fig.y },
+        demos: c.ys.length,
+        modelPoints: c.model ? c.model.length : 0,
+        centres: c.cx ? c.cx.length : 0,
+        canvas: { width: c.fig.canvas.width, height: c.fig.canvas.height },
+      })),
+    };
   }
 }
 
 // ------------------------------------------------------------------ the replay timeline
 const FINGER_COLORS = ["#1f77b4", "#2ca02c", "#9467bd", "#8c564b", "#ff7f0e"];
+const TIMELINE_BORDER = { left: 40, right: 10, top: 6, bottom: 30 };
+const TIMELINE_HEIGHT = 110; // px, the plot area's
 
 /** Finger closure over a replay: the mean of each finger's joint angles [deg], (5 x m). */
 function closure(q, fingerJoints) {
@@ -411,48 +447,77 @@ export function fingerJointIndex(jointNames) {
   return idx;
 }
 
+/** A diamond marker of half-diagonal r at (px, py) (the path only). */
+function diamond(ctx, px, py, r) {
+  ctx.moveTo(px, py - r);
+  ctx.lineTo(px + r, py);
+  ctx.lineTo(px, py + r);
+  ctx.lineTo(px - r, py);
+  ctx.closePath();
+}
+
 export class ReplayTimeline {
   constructor(host) {
     this.host = host;
     this.cell = null;
+    this.t = null;
+    this.curves = [];
+    this.marks = [];
   }
 
-  async ensure(width) {
-    if (this.cell) return;
-    const P = Bokeh.Plotting;
-    const x_range = new Bokeh.Range1d({ start: 0, end: 1 });
-    const y_range = new Bokeh.Range1d({ start: 0, end: 90 });
-    const fig = P.figure({
-      frame_width: Math.max(200, width - 60), frame_height: 110,
-      min_border_left: 40, min_border_right: 10, min_border_top: 6, min_border_bottom: 30,
-      x_range, y_range, tools: "", toolbar_location: null,
-      x_axis_label: "time [s]", y_axis_label: "closure [°]",
+  ensure(width) {
+    const fw = Math.max(200, width - 60);
+    if (this.cell) {
+      this.cell.fig.setFrame(fw, TIMELINE_HEIGHT);
+      return;
+    }
+    const fig = new CanvasFigure({
+      border: TIMELINE_BORDER, xLabel: "time [s]", yLabel: "closure [°]", font: pageFont(),
     });
-    styleFigure(fig);
-    for (const axis of [...fig.xaxis, ...fig.yaxis]) axis.axis_label_text_font_size = "10px";
-    const lines = new Bokeh.ColumnDataSource({ data: { xs: [], ys: [], color: [] } });
-    const marks = new Bokeh.ColumnDataSource({ data: { x: [], y: [], color: [] } });
-    fig.multi_line({ xs: { field: "xs" }, ys: { field: "ys" }, line_color: { field: "color" },
-      source: lines, line_width: 1.8 });
-    fig.scatter({ x: { field: "x" }, y: { field: "y" }, source: marks, marker: "diamond",
-      size: 11, fill_color: { field: "color" }, line_color: "#222" });
+    fig.setFrame(fw, TIMELINE_HEIGHT);
+    fig.setRanges({ start: 0, end: 1 }, { start: 0, end: 90 });
+    fig.canvas.setAttribute("aria-label", "finger closure [°] over the replay's time [s], a diamond at each finger's contact");
     const wrap = document.createElement("div");
     wrap.className = "timeline"; // not `.plot`: that class is the 15 subplots' (the tests count them)
     const plotHost = document.createElement("div");
     const cursor = document.createElement("div");
     cursor.className = "cursor";
+    plotHost.appendChild(fig.canvas);
     wrap.append(plotHost, cursor);
     this.host.replaceChildren(wrap);
-    const view = await P.show(fig, plotHost);
-    await afterPaint();
-    const box = frameBox(view, { left: 40, top: 6, width: fig.frame_width, height: 110 });
+    const box = fig.box;
     Object.assign(cursor.style, { left: `${box.left}px`, top: `${box.top}px`, height: `${box.height}px` });
-    this.cell = { fig, x_range, y_range, lines, marks, cursor, box };
+    this.cell = { fig, cursor };
+  }
+
+  _draw() {
+    const { fig } = this.cell;
+    fig.render((ctx) => {
+      const t = this.t;
+      if (!t) return;
+      ctx.lineJoin = "round";
+      ctx.lineWidth = 1.8;
+      this.curves.forEach((c, f) => {
+        ctx.strokeStyle = FINGER_COLORS[f];
+        ctx.beginPath();
+        tracePath(ctx, fig, t, c);
+        ctx.stroke();
+      });
+      ctx.lineWidth = 1;
+      ctx.strokeStyle = "#222";
+      for (const m of this.marks) {
+        ctx.fillStyle = m.color;
+        ctx.beginPath();
+        diamond(ctx, fig.sx(m.x), fig.sy(m.y), 5.5);
+        ctx.fill();
+        ctx.stroke();
+      }
+    });
   }
 
   /** Draw a replay: finger closures over time and a marker at each finger's contact. */
   async show(replay, width) {
-    await this.ensure(width);
+    this.ensure(width);
     const t = Float64Array.from(replay.t);
     const curves = closure(replay.q, fingerJointIndex(replay.joint_names));
     let lo = Infinity;
@@ -460,26 +525,22 @@ export class ReplayTimeline {
     for (const c of curves) for (let i = 0; i < c.length; i++) { lo = Math.min(lo, c[i]); hi = Math.max(hi, c[i]); }
     if (!Number.isFinite(lo)) { lo = 0; hi = 1; }
     const pad = Math.max(hi - lo, 1) * 0.1;
-    const { x_range, y_range, lines, marks } = this.cell;
     // a replay of one sample (or none) spans no time: a 1 s range from its start, never inverted
     const start = t.length ? t[0] : 0;
     const end = t.length > 1 && t[t.length - 1] > start ? t[t.length - 1] : start + 1;
-    x_range.setv({ start, end });
-    y_range.setv({ start: lo - pad, end: hi + pad });
-    lines.data = { xs: curves.map(() => t), ys: curves, color: FINGER_COLORS.slice() };
-    const mx = [];
-    const my = [];
-    const mc = [];
+    this.cell.fig.setRanges({ start, end }, { start: lo - pad, end: hi + pad });
+    this.t = t;
+    this.curves = curves;
+    this.marks = [];
     FINGERS.forEach((finger, f) => {
       const tc = replay.contact_time_s ? replay.contact_time_s[finger] : null;
       if (tc === null || tc === undefined || !t.length) return;
       let i = 0;
       while (i < t.length - 1 && t[i] < tc) i++;
-      mx.push(tc);
-      my.push(curves[f][i]);
-      mc.push(FINGER_COLORS[f]);
+      this.marks.push({ x: tc, y: curves[f][i], color: FINGER_COLORS[f] });
     });
-    marks.data = { x: mx, y: my, color: mc };
+    this._draw();
+    await afterPaint();
   }
 
   /** Move the cursor to time t [s] (null hides it). */
@@ -488,8 +549,9 @@ export class ReplayTimeline {
     if (!cell) return;
     if (t === null) { cell.cursor.style.display = "none"; return; }
     cell.cursor.style.display = "";
-    const frac = (t - cell.x_range.start) / ((cell.x_range.end - cell.x_range.start) || 1);
-    cell.cursor.style.transform = `translateX(${(Math.min(Math.max(frac, 0), 1) * cell.box.width).toFixed(1)}px)`;
+    const { x } = cell.fig;
+    const frac = (t - x.start) / ((x.end - x.start) || 1);
+    cell.cursor.style.transform = `translateX(${(Math.min(Math.max(frac, 0), 1) * cell.fig.frameWidth).toFixed(1)}px)`;
   }
 }
 
