@@ -110,9 +110,9 @@ def serve_and_check(venv: Path, data: Path, n_recordings: int, work: Path, start
         status, _, body = get(f"{base}/static/app.js")
         if status != 200 or body != (PAGE / "app.js").read_bytes():
             fail(f"GET /static/app.js is {status}, not the page's module: {body[:200]!r}")
-        status, headers, body = get(f"{base}/vendor/bokeh.min.js")
-        if status != 200 or len(body) < 50_000:
-            fail(f"GET /vendor/bokeh.min.js is {status} ({len(body)} bytes)")
+        status, _, body = get(f"{base}/static/canvas_plot.js")
+        if status != 200 or body != (PAGE / "canvas_plot.js").read_bytes():
+            fail(f"GET /static/canvas_plot.js is {status}, not the plots' renderer: {body[:200]!r}")
         status, _, body = get(f"{base}/api/recordings")
         if status != 200 or len(json.loads(body)["recordings"]) != n_recordings:
             fail(f"GET /api/recordings is {status}, not {n_recordings} recordings: {body[:200]!r}")

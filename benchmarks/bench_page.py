@@ -3,24 +3,37 @@
 1. Slider to redrawn plots: the cluster count slider is moved like a user (a new value and
    an ``input`` event), and the page measures from that event to the paint of the refitted
    plots (``window.studio.lastRedraw.ms``: the POST /api/fit round trip, the JSON, the 15
-   Bokeh subplots and two animation frames). Printed: median, 95th percentile, max, and the
-   cores Chromium's GPU process used meanwhile (the 3D viewer's cost, on a machine without a
-   GPU). The moves start right after the page is ready, while the viewer is still loading.
-2. 3D playback: the model plays forward at 1x for a few seconds; printed are the frames per
-   second the page drew and sent, the postures per second the server applied to the viser
-   hand, the frames per second the viser client rendered (counted inside its iframe), and how
-   far the page's clock drifted from real time (falling behind would show as a lag).
+   subplots and two animation frames). Printed: median, 95th percentile and max against the
+   budget, then where a move's time goes: the server's fit and JSON encoding (its
+   ``Server-Timing`` header), the rest of the request (transfer, Chromium's network stack),
+   the response's parsing and the page's data handling, the wait for the paint; and the CPU
+   time of the page's renderer main thread per move (Chromium's ``Performance.getMetrics``:
+   all tasks, script, style, layout), which depends far less on the machine's load than the
+   wall-clock figures. The cores Chromium's GPU process used meanwhile (compositing and the
+   3D viewer's software WebGL) are printed too.
+2. 3D playback: the model plays forward at 1x for a few seconds; printed are the page's
+   animation frames per second, the frames per second it sent to the viewer, the postures
+   per second the server applied to the viser hand, the frames per second the viser client
+   rendered (counted inside its iframe), and how far the applied posture lagged the page's
+   clock.
+
+With ``--url`` (repeatable) it measures running studio servers instead of starting one from
+this checkout, alternating between them round by round (``--rounds``) so that a machine whose
+load changes treats them alike: e.g. the main branch against a work tree.
 
     python benchmarks/bench_page.py [--moves 60] [--play-seconds 5]
+    python benchmarks/bench_page.py --url http://127.0.0.1:8001 --url http://127.0.0.1:8002
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 import tempfile
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -39,9 +52,25 @@ from live_server import (  # noqa: E402
     wait_viewer_client,
 )
 
+SLIDER_BUDGET_MS = 50.0
+"""Slider move to redrawn plots, 95th percentile [ms] (issue 13)."""
+PLAYBACK_BUDGET_FPS = 60.0
+"""3D playback: frames per second the page sends and the viewer renders (issue 13)."""
+VALUES = [4, 6, 8, 10, 12, 14, 16, 9, 5, 11]
+"""Cluster counts the slider visits, in this order."""
+METRICS = ("TaskDuration", "ScriptDuration", "RecalcStyleDuration", "LayoutDuration")
+"""Chromium's cumulative main-thread times [s] (Performance.getMetrics)."""
+
+FIT_TIMINGS = """() => performance.getEntriesByType('resource')
+  .filter(e => e.name.endsWith('/api/fit') && e.initiatorType === 'fetch')
+  .map(e => ({duration: e.duration, wait: e.responseStart - e.requestStart,
+              receive: e.responseEnd - e.responseStart, bytes: e.encodedBodySize,
+              server: Object.fromEntries(e.serverTiming.map(s => [s.name, s.duration]))}))"""
+
 
 def gpu_process_seconds() -> float | None:
-    """CPU time [s] used so far by Chromium's GPU processes (Linux /proc), None elsewhere.
+    """CPU time [s] used so far by the GPU process of the Chromium this benchmark started
+    (Linux /proc: a descendant of this process), None elsewhere.
 
     With no GPU this process composites the page and runs the 3D viewer's software WebGL, so
     it is where a costly viewer shows up while the plots are redrawn.
@@ -50,36 +79,143 @@ def gpu_process_seconds() -> float | None:
     if not proc.is_dir():
         return None
     tick = os.sysconf("SC_CLK_TCK")
-    total = 0.0
+    parent: dict[int, int] = {}
+    gpu: dict[int, float] = {}
     for entry in proc.iterdir():
         if not entry.name.isdigit():
             continue
         try:
-            if b"--type=gpu-process" not in (entry / "cmdline").read_bytes():
-                continue
             fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
-        except OSError:
+            parent[int(entry.name)] = int(fields[1])
+            if b"--type=gpu-process" in (entry / "cmdline").read_bytes():
+                gpu[int(entry.name)] = (int(fields[11]) + int(fields[12])) / tick
+        except (OSError, ValueError, IndexError):
             continue
-        total += (int(fields[11]) + int(fields[12])) / tick  # utime + stime
-    return total
+    me = os.getpid()
+
+    def mine(pid: int) -> bool:
+        for _ in range(64):
+            if pid == me:
+                return True
+            if pid not in parent or pid <= 1:
+                return False
+            pid = parent[pid]
+        return False
+
+    return sum(cpu for pid, cpu in gpu.items() if mine(pid))
 
 
 def percentile(values, q) -> float:
-    return float(np.percentile(np.asarray(values, dtype=float), q))
+    return float(np.percentile(np.asarray(values, dtype=float), q)) if values else float("nan")
 
 
-def slider_latency(page, moves: int) -> list[float]:
-    values = [4, 6, 8, 10, 12, 14, 16, 9, 5, 11]
-    times = []
+def load_average() -> str:
+    try:
+        return " ".join(Path("/proc/loadavg").read_text().split()[:3])
+    except OSError:
+        return "unknown"
+
+
+@dataclass
+class Target:
+    """One studio server under test, with its page and what was measured on it."""
+
+    name: str
+    url: str
+    page: object = None
+    cdp: object = None
+    moves: list[dict] = field(default_factory=list)  # window.studio.lastRedraw per move
+    fetches: list[dict] = field(default_factory=list)  # resource timing of each /api/fit
+    main_thread: dict[str, float] = field(default_factory=lambda: dict.fromkeys(METRICS, 0.0))
+    gpu_s: float = 0.0
+    seconds: float = 0.0
+
+    def metrics(self) -> dict[str, float]:
+        got = self.cdp.send("Performance.getMetrics")["metrics"]
+        values = {m["name"]: m["value"] for m in got}
+        return {k: values.get(k, 0.0) for k in METRICS}
+
+
+def open_page(browser, target: Target) -> None:
+    context = studio_context(browser, viewport={"width": 1600, "height": 1000})
+    page = context.new_page()
+    page.goto(target.url + "/")
+    page.wait_for_function("window.studio && window.studio.ready === true", timeout=30_000)
+    page.evaluate("performance.setResourceTimingBufferSize(100000)")
+    target.page = page
+    target.cdp = context.new_cdp_session(page)
+    target.cdp.send("Performance.enable")
+
+
+def slider_moves(target: Target, moves: int, record: bool = True) -> None:
+    """Move the cluster count ``moves`` times, each after the previous redraw."""
+    page = target.page
+    page.evaluate("performance.clearResourceTimings()")
+    m0, gpu0, t0 = target.metrics(), gpu_process_seconds(), time.perf_counter()
+    drawn = []
     for k in range(moves):
-        c = values[k % len(values)]
+        c = VALUES[(len(target.moves) + k) % len(VALUES)]
         if page.evaluate("window.studio.lastRedraw && window.studio.lastRedraw.c") == c:
             c += 1
         before = move_slider(page, "#c", c)
         wait_redraw(page, before, c, timeout_ms=20_000)
-        times.append(page.evaluate("window.studio.lastRedraw.ms"))
+        drawn.append(page.evaluate("({...window.studio.lastRedraw})"))
         page.wait_for_timeout(30)  # a user does not move the slider in the same frame
-    return times
+    if not record:
+        return
+    m1, gpu1 = target.metrics(), gpu_process_seconds()
+    target.seconds += time.perf_counter() - t0
+    for k in METRICS:
+        target.main_thread[k] += m1[k] - m0[k]
+    if gpu0 is not None and gpu1 is not None:
+        target.gpu_s += gpu1 - gpu0
+    target.moves.extend(drawn)
+    target.fetches.extend(page.evaluate(FIT_TIMINGS))
+
+
+def field_values(rows: list[dict], key: str) -> list[float]:
+    return [r[key] for r in rows if isinstance(r.get(key), (int, float))]
+
+
+def report_slider(target: Target) -> None:
+    times = field_values(target.moves, "ms")
+    n = len(times)
+    print(f"[{target.name}] slider -> redrawn plots, {n} moves of the cluster count (ms):")
+    p95 = percentile(times, 95)
+    verdict = "met" if p95 <= SLIDER_BUDGET_MS else "NOT met"
+    print(
+        f"  median {percentile(times, 50):.1f}  p95 {p95:.1f}  max {max(times):.1f}"
+        f"   (budget: p95 <= {SLIDER_BUDGET_MS:g}: {verdict})"
+    )
+    med = lambda rows, key: percentile(field_values(rows, key), 50)  # noqa: E731
+    server = [f["server"] for f in target.fetches if f.get("server")]
+    parts = [f"fetch {med(target.moves, 'fetch_ms'):.1f}"]
+    if server:
+        parts.append(
+            f"of which server fit {med(server, 'fit'):.1f} + JSON {med(server, 'encode'):.1f}"
+            f" (handler {med(server, 'total'):.1f})"
+        )
+    if target.fetches:
+        parts.append(
+            f"request to last byte {med(target.fetches, 'duration'):.1f} "
+            f"({med(target.fetches, 'bytes') / 1000:.1f} kB)"
+        )
+    print("  median per move: " + ", ".join(parts))
+    print(
+        f"    then data to the plots {med(target.moves, 'apply_ms'):.1f}, "
+        f"to the paint (two animation frames) {med(target.moves, 'paint_ms'):.1f}"
+    )
+    mt = {k: v / max(n, 1) * 1000 for k, v in target.main_thread.items()}
+    print(
+        f"  renderer main thread per move: busy {mt['TaskDuration']:.1f} ms "
+        f"(script {mt['ScriptDuration']:.1f}, style {mt['RecalcStyleDuration']:.1f}, "
+        f"layout {mt['LayoutDuration']:.1f})"
+    )
+    if target.seconds > 0:
+        print(
+            f"  Chromium's GPU process (compositing, the viewer's WebGL) meanwhile: "
+            f"{target.gpu_s / target.seconds:.2f} cores"
+        )
 
 
 COUNT_RAF = """() => new Promise(resolve => {
@@ -90,7 +226,37 @@ COUNT_RAF = """() => new Promise(resolve => {
 })"""
 
 
-def playback(page, url: str, seconds: float) -> dict:
+RAF_RATE = """() => new Promise(resolve => {
+  let n = 0; const t0 = performance.now();
+  function tick() { n++; if (performance.now() - t0 < 500) requestAnimationFrame(tick);
+                    else resolve(n / ((performance.now() - t0) / 1000)); }
+  requestAnimationFrame(tick);
+})"""
+
+
+def wait_viewer_settled(frame, timeout_s: float = 30.0) -> float:
+    """Wait until the viser client has finished starting (its first seconds compile shaders
+    and build the scene, with few frames): two half-second frame rates in a row within 15 %
+    of each other and over 20 fps, or ``timeout_s``. Returns the seconds waited."""
+    t0 = time.perf_counter()
+    last = 0.0
+    while time.perf_counter() - t0 < timeout_s:
+        rate = frame.evaluate(RAF_RATE)
+        if rate > 20 and last > 0 and abs(rate - last) <= 0.15 * last:
+            break
+        last = rate
+    return time.perf_counter() - t0
+
+
+def viser_frame_of(page):
+    frame = next(
+        (f for f in page.frames if "/studio/" in (f.url or "") or f.name == "viewer"), None
+    )
+    return frame or next((f for f in page.frames if f != page.main_frame), None)
+
+
+def playback(target: Target, seconds: float) -> dict:
+    page = target.page
     received = {"n": 0}
 
     def on_ws(ws):
@@ -102,36 +268,35 @@ def playback(page, url: str, seconds: float) -> dict:
     page.wait_for_function("window.studio && window.studio.ready === true", timeout=30_000)
     session = page.evaluate("window.studio.session")
     wait_viewer_client(page)
+    viser_frame = viser_frame_of(page)
+    settled_s = wait_viewer_settled(viser_frame) if viser_frame is not None else 0.0
     page.select_option("#speed", "1")
-    # long playback: loop the model by scrubbing back whenever it reaches the end
-    server0 = viewer_state(url, session)
+    server0 = viewer_state(target.url, session)
     frames0 = page.evaluate("window.studio.player.frames")
     recv0 = received["n"]
     page.locator("#play-forward").click()
     t0 = time.perf_counter()
     lags = []
-    viser_fps = None
+    page_raf = []
     while time.perf_counter() - t0 < seconds:
         player = page.evaluate("window.studio.player")
-        state = viewer_state(url, session)
+        state = viewer_state(target.url, session)
         if state["t"] is not None:
             lags.append(abs(player["x"] - state["t"]))
         if not player["playing"]:
             page.locator("#play-forward").click()
+        if not page_raf:  # the page's own frame rate while it plays (2 s)
+            page_raf.append(page.evaluate(COUNT_RAF))
         page.wait_for_timeout(200)
     elapsed = time.perf_counter() - t0
-    viser_frame = next(
-        (f for f in page.frames if "/studio/" in (f.url or "") or f.name == "viewer"), None
-    )
-    if viser_frame is None:
-        viser_frame = next((f for f in page.frames if f != page.main_frame), None)
-    if viser_frame is not None:
-        viser_fps = viser_frame.evaluate(COUNT_RAF)
+    viser_fps = viser_frame.evaluate(COUNT_RAF) if viser_frame is not None else None
     page.locator("#pause").click()
     frames = page.evaluate("window.studio.player.frames") - frames0
-    state = viewer_state(url, session)
+    state = viewer_state(target.url, session)
     return {
         "seconds": elapsed,
+        "settled_s": settled_s,
+        "page_raf_fps": page_raf[0] if page_raf else float("nan"),
         "page_fps": frames / elapsed,
         "server_fps": (state["frames"] - server0["frames"]) / elapsed,
         "viser_messages_per_s": (received["n"] - recv0) / elapsed,
@@ -141,49 +306,78 @@ def playback(page, url: str, seconds: float) -> dict:
     }
 
 
+def report_playback(target: Target, play: dict) -> None:
+    budget = PLAYBACK_BUDGET_FPS
+    sent = play["page_fps"]
+    print(
+        f"[{target.name}] 3D playback, model forward at 1x for {play['seconds']:.1f} s "
+        f"(after the viser client settled: {play['settled_s']:.1f} s):"
+    )
+    print(f"  page animation frames          {play['page_raf_fps']:.1f} /s")
+    verdict = "met" if sent >= budget else "NOT met"
+    print(f"  page frames drawn and sent     {sent:.1f} /s   (budget: >= {budget:g}: {verdict})")
+    print(f"  postures applied by the server {play['server_fps']:.1f} /s")
+    print(f"  viser messages received        {play['viser_messages_per_s']:.1f} /s")
+    if play["viser_render_fps"] is not None:
+        fps = play["viser_render_fps"]
+        verdict = "met" if fps >= budget else "NOT met"
+        print(
+            f"  viser client render rate       {fps:.1f} fps   (budget: >= {budget:g}: {verdict})"
+        )
+    print(
+        f"  applied posture behind the page clock: median {play['lag_steps_median']:.3f}, "
+        f"max {play['lag_steps_max']:.3f} steps (no growing lag)"
+    )
+
+
+def run(targets: list[Target], moves: int, rounds: int, play_seconds: float) -> None:
+    with chromium() as browser:
+        for t in targets:
+            open_page(browser, t)
+            slider_moves(t, 5, record=False)  # warm-up
+        print(f"load average before: {load_average()}")
+        per_round = max(1, moves // rounds)
+        for r in range(rounds):
+            for t in targets if r % 2 == 0 else targets[::-1]:
+                slider_moves(t, per_round)
+        print(f"load average after the slider moves: {load_average()}")
+        for t in targets:
+            report_slider(t)
+        for t in targets:
+            report_playback(t, playback(t, play_seconds))
+        print(f"load average at the end: {load_average()}  ({os.cpu_count()} cores)")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     ap.add_argument("--moves", type=int, default=60, help="slider moves to time (default 60)")
     ap.add_argument("--play-seconds", type=float, default=5.0, help="playback to measure [s]")
+    ap.add_argument(
+        "--url",
+        action="append",
+        default=[],
+        help="a running studio server to measure (repeatable; default: start this checkout's)",
+    )
+    ap.add_argument(
+        "--rounds", type=int, default=None, help="alternations between servers (default 6)"
+    )
     args = ap.parse_args()
     reason = browser_missing_reason()
     if reason:
         print(f"bench_page skipped: {reason}")
         return 0
-    with tempfile.TemporaryDirectory() as tmp:
-        data = copy_dataset(REPO / "sessions" / "demo", Path(tmp) / "demo")
-        with studio_server(data, sessions_dir=Path(tmp)) as live, chromium() as browser:
-            context = studio_context(browser, viewport={"width": 1600, "height": 1000})
-            page = context.new_page()
-            page.goto(live.url + "/")
-            page.wait_for_function("window.studio && window.studio.ready === true", timeout=30_000)
-            slider_latency(page, 5)  # warm-up
-            gpu0, t0 = gpu_process_seconds(), time.perf_counter()
-            times = slider_latency(page, args.moves)
-            gpu1, elapsed = gpu_process_seconds(), time.perf_counter() - t0
-            print(f"slider -> redrawn plots, {len(times)} moves of the cluster count (ms):")
-            print(
-                f"  median {percentile(times, 50):.1f}  p95 {percentile(times, 95):.1f}  "
-                f"max {max(times):.1f}   (budget: p95 <= 150)"
-            )
-            if gpu0 is not None and gpu1 is not None:
-                print(
-                    f"  Chromium's GPU process (compositing, the viewer's WebGL) meanwhile: "
-                    f"{(gpu1 - gpu0) / elapsed:.2f} cores"
-                )
-            play = playback(page, live.url, args.play_seconds)
-            print(f"3D playback, model forward at 1x for {play['seconds']:.1f} s:")
-            print(f"  page frames drawn and sent     {play['page_fps']:.1f} /s")
-            print(f"  postures applied by the server {play['server_fps']:.1f} /s")
-            print(f"  viser messages received        {play['viser_messages_per_s']:.1f} /s")
-            if play["viser_render_fps"] is not None:
-                print(f"  viser client render rate       {play['viser_render_fps']:.1f} fps")
-            print(
-                f"  applied posture behind the page clock: median {play['lag_steps_median']:.3f}, "
-                f"max {play['lag_steps_max']:.3f} steps (budget: >= 30 fps, no growing lag)"
-            )
+    rounds = args.rounds or (6 if len(args.url) > 1 else 1)
+    with contextlib.ExitStack() as stack:
+        if args.url:
+            targets = [Target(name=u, url=u.rstrip("/")) for u in args.url]
+        else:
+            tmp = Path(stack.enter_context(tempfile.TemporaryDirectory()))
+            data = copy_dataset(REPO / "sessions" / "demo", tmp / "demo")
+            live = stack.enter_context(studio_server(data, sessions_dir=tmp))
+            targets = [Target(name="this checkout", url=live.url)]
+        run(targets, args.moves, rounds, args.play_seconds)
     return 0
 
 

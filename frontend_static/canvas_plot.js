@@ -1,7 +1,10 @@
-// A small line-plot figure drawn on one <canvas> with the 2D context: a frame (the plot area)
-// with borders for the axes, nice ticks, tick labels, axis labels, grid lines, HiDPI scaling,
-// and two layers: a cached *base* (axes and any data that rarely changes, e.g. the originals)
-// and a *live* layer drawn over it on every render (e.g. the model). Sizes in CSS px.
+// A small line-plot figure drawn with the canvas 2D context: a frame (the plot area) with
+// borders for the axes, nice ticks, tick labels, axis labels, grid lines, HiDPI scaling, and
+// two layers: a cached *base* (axes and any data that rarely changes, e.g. the originals, kept
+// in an off-document canvas) and a *live* layer drawn over it on every paint (e.g. the model).
+// A figure paints into a canvas it is given, at an offset, so that many figures can share one
+// canvas (one compositor resource for the whole plot grid), or into a canvas of its own.
+// Sizes in CSS px.
 
 const STYLE = {
   tickFont: 9, // px
@@ -11,7 +14,7 @@ const STYLE = {
   labelText: "#3b4652",
   grid: "#edf0f3",
   outline: "#d5dae0",
-  background: "#ffffff",
+  background: null, // transparent: the figure shows its host's background
   tickOut: 4, // px outside the frame
 };
 const MANTISSAS = [1, 2, 5, 10];
@@ -56,15 +59,19 @@ export class CanvasFigure {
    * @param {string} o.yLabel
    * @param {string} o.font  CSS font family
    * @param {number} [o.desiredTicks]
+   * @param {boolean} [o.ownCanvas]  make a canvas of its own (`canvas`, drawn by render())
    */
-  constructor({ border, xLabel, yLabel, font, desiredTicks = 4 }) {
+  constructor({ border, xLabel, yLabel, font, desiredTicks = 4, ownCanvas = false }) {
     this.border = border;
     this.xLabel = xLabel;
     this.yLabel = yLabel;
     this.font = font;
     this.desiredTicks = desiredTicks;
-    this.canvas = document.createElement("canvas");
-    this.canvas.setAttribute("role", "img");
+    this.canvas = null;
+    if (ownCanvas) {
+      this.canvas = document.createElement("canvas");
+      this.canvas.setAttribute("role", "img");
+    }
     this.base = document.createElement("canvas"); // off-document cache of the base layer
     this.frameWidth = 0;
     this.frameHeight = 0;
@@ -79,18 +86,20 @@ export class CanvasFigure {
   get width() { return this.frameWidth + this.border.left + this.border.right; }
   get height() { return this.frameHeight + this.border.top + this.border.bottom; }
 
-  /** The plot area's box inside the canvas [CSS px]. */
+  /** The plot area's box inside the figure [CSS px]. */
   get box() {
     return { left: this.border.left, top: this.border.top, width: this.frameWidth, height: this.frameHeight };
   }
 
-  /** A new plot-area size [CSS px]; sets the canvas's CSS size at once (layout reads it). */
+  /** A new plot-area size [CSS px]; an own canvas takes its CSS size at once (layout reads it). */
   setFrame(frameWidth, frameHeight) {
     if (frameWidth === this.frameWidth && frameHeight === this.frameHeight) return;
     this.frameWidth = frameWidth;
     this.frameHeight = frameHeight;
-    this.canvas.style.width = `${this.width}px`;
-    this.canvas.style.height = `${this.height}px`;
+    if (this.canvas) {
+      this.canvas.style.width = `${this.width}px`;
+      this.canvas.style.height = `${this.height}px`;
+    }
     this.baseDirty = true;
   }
 
@@ -107,34 +116,46 @@ export class CanvasFigure {
     this.baseDirty = true;
   }
 
-  /** Canvas x [CSS px] of data abscissa v. */
+  /** Figure x [CSS px] of data abscissa v. */
   sx(v) { return this.border.left + ((v - this.x.start) / (this.x.end - this.x.start)) * this.frameWidth; }
 
-  /** Canvas y [CSS px] of data ordinate v. */
+  /** Figure y [CSS px] of data ordinate v. */
   sy(v) { return this.border.top + (1 - (v - this.y.start) / (this.y.end - this.y.start)) * this.frameHeight; }
 
-  /** Size a canvas's backing store for the device pixel ratio; true when it changed. */
-  _fit(canvas) {
-    const w = Math.max(1, Math.round(this.width * this.dpr));
-    const h = Math.max(1, Math.round(this.height * this.dpr));
-    if (canvas.width === w && canvas.height === h) return false;
-    canvas.width = w;
-    canvas.height = h;
-    return true;
+  /** Draw into an own canvas (ownCanvas): the base and `drawLive(ctx, fig)` over it. */
+  render(drawLive, dpr = window.devicePixelRatio || 1) {
+    const c = this.canvas;
+    const w = Math.max(1, Math.round(this.width * dpr));
+    const h = Math.max(1, Math.round(this.height * dpr));
+    if (c.width !== w || c.height !== h) { c.width = w; c.height = h; }
+    const ctx = c.getContext("2d");
+    ctx.setTransform(1, 0, 0, 1, 0, 0);
+    ctx.clearRect(0, 0, w, h);
+    this.paint(ctx, 0, 0, dpr, drawLive);
   }
 
-  /** Draw the figure: the base (redrawn only when dirty) and `drawLive(ctx, fig)` over it. */
-  render(drawLive, dpr = window.devicePixelRatio || 1) {
+  /**
+   * Paint the figure into `ctx` with its top left corner at (ox, oy) [CSS px of that canvas]:
+   * the cached base (redrawn first when dirty), then `drawLive(ctx, fig)` clipped to the
+   * frame, in figure coordinates. The caller clears the area first.
+   */
+  paint(ctx, ox, oy, dpr, drawLive) {
     if (this.frameWidth <= 0 || this.frameHeight <= 0) return;
     if (dpr !== this.dpr) { this.dpr = dpr; this.baseDirty = true; }
-    if (this._fit(this.base)) this.baseDirty = true;
+    const w = Math.max(1, Math.round(this.width * dpr));
+    const h = Math.max(1, Math.round(this.height * dpr));
+    if (this.base.width !== w || this.base.height !== h) {
+      this.base.width = w;
+      this.base.height = h;
+      this.baseDirty = true;
+    }
     if (this.baseDirty) this._drawBase();
-    this._fit(this.canvas);
-    const ctx = this.canvas.getContext("2d");
+    const dx = Math.round(ox * dpr);
+    const dy = Math.round(oy * dpr);
     ctx.setTransform(1, 0, 0, 1, 0, 0);
-    ctx.drawImage(this.base, 0, 0);
+    ctx.drawImage(this.base, dx, dy);
     if (!drawLive) return;
-    ctx.setTransform(this.dpr, 0, 0, this.dpr, 0, 0);
+    ctx.setTransform(dpr, 0, 0, dpr, dx, dy);
     ctx.save();
     this._clipFrame(ctx);
     drawLive(ctx, this);
@@ -154,9 +175,13 @@ export class CanvasFigure {
     const { left, top } = this.border;
     const fw = this.frameWidth;
     const fh = this.frameHeight;
+    ctx.setTransform(1, 0, 0, 1, 0, 0);
+    ctx.clearRect(0, 0, this.base.width, this.base.height);
     ctx.setTransform(this.dpr, 0, 0, this.dpr, 0, 0);
-    ctx.fillStyle = STYLE.background;
-    ctx.fillRect(0, 0, this.width, this.height);
+    if (STYLE.background) {
+      ctx.fillStyle = STYLE.background;
+      ctx.fillRect(0, 0, this.width, this.height);
+    }
     const xt = niceTicks(this.x.start, this.x.end, this.desiredTicks);
     const yt = niceTicks(this.y.start, this.y.end, this.desiredTicks);
     // grid lines (on whole pixels + 0.5: crisp 1 px lines)

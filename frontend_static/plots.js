@@ -1,11 +1,13 @@
 // The original-vs-model grid (5 fingers x 3 coordinates) and the replay timeline, drawn with
-// the canvas 2D context (canvas_plot.js): one <canvas> per subplot.
+// the canvas 2D context (canvas_plot.js).
 //
-// A subplot's canvas keeps a cached base layer (axes, labels, the originals: redrawn only when
-// the selection, the played recording or the size changes) and draws the model and its time
-// centres over it, so a refit redraws 15 small canvases once, in one animation frame. The
-// playback cursor is an absolutely positioned HTML line moved with a CSS transform (no
-// canvas redraw).
+// The 15 subplots are laid out as HTML cells (`.plot`, sized by a `.plot-figure` box that
+// carries the text alternative) and drawn on ONE canvas behind them: one compositor resource
+// per frame instead of one per subplot (Chromium re-produces every canvas on each commit,
+// which during playback is every frame). Each subplot keeps a cached base layer (axes, labels,
+// the originals: redrawn only when the selection, the played recording or the size changes)
+// and draws the model and its time centres over it, all in one animation frame. The playback
+// cursor is an absolutely positioned HTML line moved with a CSS transform (no canvas redraw).
 
 import { CanvasFigure, tracePath } from "./canvas_plot.js";
 
@@ -117,6 +119,8 @@ export class PlotGrid {
     this.drawn = null; // resolves when the pending draw has run
     this.resolveDrawn = null;
     this.draws = 0;
+    this.canvas = null; // the one canvas of the 15 subplots
+    this.canvasSize = { width: 0, height: 0 }; // [CSS px]
   }
 
   /** Build the 15 subplots (once). */
@@ -139,6 +143,9 @@ export class PlotGrid {
         el.dataset.centres = "0";
         const host = document.createElement("div");
         host.className = "plot-host";
+        const figEl = document.createElement("div"); // the figure's box (drawn on the canvas)
+        figEl.className = "plot-figure";
+        figEl.setAttribute("role", "img");
         const cursor = document.createElement("div");
         cursor.className = "cursor";
         const fig = new CanvasFigure({
@@ -146,21 +153,29 @@ export class PlotGrid {
         });
         fig.setFrame(this.frameWidth, this.frameHeight);
         fig.setRanges({ start: this.xStart, end: this.xEnd }, { start: 0, end: 1 });
-        const cell = { el, host, cursor, fig, ys: [], model: null, cx: null, cy: null, tickY: 0 };
+        const cell = { el, host, figEl, cursor, fig, ys: [], model: null, cx: null, cy: null, tickY: 0 };
         fig.drawBaseData = (ctx, fg) => {
           if (this.steps) drawOriginals(ctx, fg, this.steps, cell.ys, this._highlightIndex());
         };
         this._describe(cell, f, k);
-        host.appendChild(fig.canvas);
+        host.appendChild(figEl);
         el.append(host, cursor);
         row.appendChild(el);
         this.cells.push(cell);
       }
       frag.appendChild(row);
     }
+    this.canvas = document.createElement("canvas");
+    this.canvas.className = "plots-canvas";
+    this.canvas.setAttribute("aria-hidden", "true"); // each .plot-figure has the text alternative
+    frag.appendChild(this.canvas);
     this.container.replaceChildren(frag);
     this.container.classList.remove("loading");
     this._watchPixelRatio();
+    // a row shown or hidden (the finger selector) moves the subplots on the canvas
+    new MutationObserver(() => this.requestDraw())
+      .observe(this.container, { subtree: true, attributes: true, attributeFilter: ["hidden"] });
+    this._sizeFigures();
     this.measure();
     this.requestDraw();
     await this.painted();
@@ -171,7 +186,7 @@ export class PlotGrid {
     const demos = cell.ys.length;
     const hi = this._highlightIndex();
     const played = hi >= 0 ? `, recording ${this.highlight} highlighted` : "";
-    cell.fig.canvas.setAttribute("aria-label", `${FINGERS[f]} fingertip ${COORDS[k]} [mm] over the `
+    cell.figEl.setAttribute("aria-label", `${FINGERS[f]} fingertip ${COORDS[k]} [mm] over the `
       + `normalised time steps: ${demos} demonstration${demos === 1 ? "" : "s"} and the model${played}`);
   }
 
@@ -184,7 +199,15 @@ export class PlotGrid {
     watch();
   }
 
-  /** The canvases take no keyboard focus (nothing to do by key); kept for the page's calls. */
+  /** Each .plot-figure box takes its figure's size (the cell's layout). */
+  _sizeFigures() {
+    for (const cell of this.cells) {
+      cell.figEl.style.width = `${cell.fig.width}px`;
+      cell.figEl.style.height = `${cell.fig.height}px`;
+    }
+  }
+
+  /** The canvas takes no keyboard focus (nothing to do by key); kept for the page's calls. */
   unfocusable() {}
 
   /** The frames' widths and heights [px] now (plot area, what a resize sets). */
@@ -203,6 +226,7 @@ export class PlotGrid {
     this.frameWidth = frameWidth;
     this.frameHeight = frameHeight;
     for (const cell of this.cells) cell.fig.setFrame(frameWidth, frameHeight);
+    this._sizeFigures();
     this.measure();
     this.requestDraw();
     await this.painted();
@@ -337,15 +361,40 @@ export class PlotGrid {
     this.frameRequest = requestAnimationFrame(() => this.drawNow());
   }
 
-  /** Draw every subplot now (base layers where dirty, then the model over them). */
+  /** Draw every subplot now: the canvas spans the shown cells, each painted at its place. */
   drawNow() {
     if (this.frameRequest) cancelAnimationFrame(this.frameRequest);
     this.frameRequest = 0;
     const dpr = window.devicePixelRatio || 1;
+    // where each shown subplot's figure is, inside #plots's content [CSS px] (a layout read:
+    // in an animation frame, before the frame's own layout)
+    const places = [];
+    let width = 0;
+    let height = 0;
     for (const cell of this.cells) {
-      cell.fig.render(cell.model && this.grid
-        ? (ctx, fig) => drawModel(ctx, fig, this.grid, cell.model, cell.cx, cell.cy, cell.tickY)
-        : null, dpr);
+      if (!cell.figEl.offsetParent) continue; // hidden (another finger shown)
+      const x = cell.el.offsetLeft + cell.el.clientLeft;
+      const y = cell.el.offsetTop + cell.el.clientTop;
+      places.push([cell, x, y]);
+      width = Math.max(width, x + cell.fig.width);
+      height = Math.max(height, y + cell.fig.height);
+    }
+    const c = this.canvas;
+    if (width !== this.canvasSize.width || height !== this.canvasSize.height) {
+      this.canvasSize = { width, height };
+      c.style.width = `${width}px`;
+      c.style.height = `${height}px`;
+    }
+    const w = Math.max(1, Math.round(width * dpr));
+    const h = Math.max(1, Math.round(height * dpr));
+    if (c.width !== w || c.height !== h) { c.width = w; c.height = h; }
+    const ctx = c.getContext("2d");
+    ctx.setTransform(1, 0, 0, 1, 0, 0);
+    ctx.clearRect(0, 0, w, h);
+    for (const [cell, x, y] of places) {
+      cell.fig.paint(ctx, x, y, dpr, cell.model && this.grid
+        ? (g, fig) => drawModel(g, fig, this.grid, cell.model, cell.cx, cell.cy, cell.tickY)
+        : null);
     }
     this.draws += 1;
     const resolve = this.resolveDrawn;
@@ -400,6 +449,8 @@ export class PlotGrid {
       frameWidth: this.frameWidth,
       frameHeight: this.frameHeight,
       pixelRatio: this.cells.length ? this.cells[0].fig.dpr : null,
+      canvas: this.canvas ? { width: this.canvas.width, height: this.canvas.height,
+        width_css: this.canvasSize.width, height_css: this.canvasSize.height } : null,
       cells: this.cells.map((c) => ({
         finger: c.el.dataset.finger,
         coord: c.el.dataset.coord,
@@ -408,7 +459,6 @@ export class PlotGrid {
         demos: c.ys.length,
         modelPoints: c.model ? c.model.length : 0,
         centres: c.cx ? c.cx.length : 0,
-        canvas: { width: c.fig.canvas.width, height: c.fig.canvas.height },
       })),
     };
   }
@@ -472,7 +522,7 @@ export class ReplayTimeline {
       return;
     }
     const fig = new CanvasFigure({
-      border: TIMELINE_BORDER, xLabel: "time [s]", yLabel: "closure [°]", font: pageFont(),
+      border: TIMELINE_BORDER, xLabel: "time [s]", yLabel: "closure [°]", font: pageFont(), ownCanvas: true,
     });
     fig.setFrame(fw, TIMELINE_HEIGHT);
     fig.setRanges({ start: 0, end: 1 }, { start: 0, end: 90 });

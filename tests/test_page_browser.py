@@ -124,6 +124,58 @@ def test_changing_the_cluster_count_redraws_with_that_many_centres(page, server,
     assert not page.errors, page.errors
 
 
+COLOUR_PIXELS = """(rgb) => { const c = document.querySelector('#plots .plots-canvas');
+  const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data; let n = 0;
+  for (let i = 0; i < d.length; i += 4) {
+    if (d[i + 3] > 200 && Math.abs(d[i] - rgb[0]) < 14 && Math.abs(d[i + 1] - rgb[1]) < 14
+        && Math.abs(d[i + 2] - rgb[2]) < 14) n++;
+  }
+  return n; }"""
+PLAYED_RGB = [127, 16, 16]  # plots.js PLAYED
+MODEL_RGB = [31, 79, 191]  # plots.js BLUE
+
+
+def test_the_recording_being_played_is_highlighted_in_the_plots(page):
+    state = page.evaluate("window.studio.plotState()")
+    assert state["highlight"] is None and len(state["recordingIds"]) == 12
+    assert all(c["demos"] == 12 and c["modelPoints"] == 200 for c in state["cells"])
+    assert page.evaluate(COLOUR_PIXELS, MODEL_RGB) > 1000  # the model is drawn
+    assert page.evaluate(COLOUR_PIXELS, PLAYED_RGB) == 0  # no demonstration stands out
+    # playing a recording: its originals are drawn distinctly from the other eleven
+    page.select_option("#mode", "recording")
+    page.wait_for_function("window.studio.plotState().highlight !== null", timeout=20_000)
+    page.wait_for_function("window.studio.plotState().draws > " + str(state["draws"]))
+    played = page.evaluate("window.studio.plotState()")
+    assert played["highlight"] in played["recordingIds"]
+    assert played["highlightIndex"] == played["recordingIds"].index(played["highlight"])
+    source = page.locator("#player-source").text_content()
+    assert played["highlight"] in source
+    page.evaluate("new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
+    assert page.evaluate(COLOUR_PIXELS, PLAYED_RGB) > 1000
+    assert played["highlight"] in page.locator(".plot-figure").first.get_attribute("aria-label")
+    # back to the model: no recording is played, none is highlighted
+    page.select_option("#mode", "model")
+    page.wait_for_function("window.studio.plotState().highlight === null")
+    page.evaluate("new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
+    assert page.evaluate(COLOUR_PIXELS, PLAYED_RGB) == 0
+    assert not page.errors, page.errors
+
+
+def test_the_plots_are_sharp_on_a_hidpi_screen(browser, server):
+    context = studio_context(
+        browser, viewport={"width": 1440, "height": 900}, device_scale_factor=2
+    )
+    pg = context.new_page()
+    pg.goto(server.url + "/")
+    pg.wait_for_function("window.studio && window.studio.ready === true", timeout=30_000)
+    state = pg.evaluate("window.studio.plotState()")
+    canvas = state["canvas"]
+    assert state["pixelRatio"] == 2
+    assert canvas["width"] == round(2 * canvas["width_css"]) and canvas["width"] > 0
+    assert canvas["height"] == round(2 * canvas["height_css"])
+    context.close()
+
+
 def test_playing_backward_moves_the_hand(page, server):
     session = page.evaluate("window.studio.session")
     wait_viewer_client(page)

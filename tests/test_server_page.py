@@ -1,4 +1,4 @@
-"""Server side of the web page: static files, BokehJS, /api/config, the fit additions the
+"""Server side of the web page: static files, /api/config, the fit additions the
 page uses (joints on the grid, include_originals, add_to_library, /api/fit/all) and saved
 studio sessions."""
 
@@ -39,21 +39,20 @@ def client(folders) -> TestClient:
     return TestClient(create_app(data, sessions_dir=saved))
 
 
-def test_page_and_vendor_files(client):
+def test_page_files(client):
     page = client.get("/")
     assert page.status_code == 200 and page.text.lower().startswith("<!doctype html")
-    module = client.get("/static/app.js")
-    assert module.status_code == 200 and module.headers["cache-control"] == "no-cache"
     assert page.headers["origin-agent-cluster"] == "?1"
-    for name in ("bokeh.min.js", "bokeh-api.min.js"):
-        r = client.get(f"/vendor/{name}")
-        assert r.status_code == 200 and r.headers["content-type"].startswith("text/javascript")
-        assert len(r.content) > 50_000
-    for escape in ("/vendor/..%2F..%2Fpyproject.toml", "/static/..%2Fpyproject.toml"):
+    # the page's own modules, its plots' renderer among them; no third-party script
+    for name in ("app.js", "plots.js", "canvas_plot.js"):
+        module = client.get(f"/static/{name}")
+        assert module.status_code == 200 and module.headers["cache-control"] == "no-cache"
+        assert module.headers["content-type"].startswith("text/javascript"), name
+    scripts = re.findall(r"<script[^>]*src=\"([^\"]+)\"", page.text)
+    assert scripts == ["/static/app.js"], scripts
+    for escape in ("/static/..%2Fpyproject.toml", "/static/..%2F..%2Fpyproject.toml"):
         bad = client.get(escape)
         assert bad.status_code == 404 and "grasp-studio" not in bad.text, escape
-    unknown = client.get("/vendor/evil.js")
-    assert unknown.status_code == 404 and "bokeh.min.js" in unknown.json()["error"]
 
 
 def test_config_offers_the_controls(client):
@@ -112,6 +111,29 @@ def test_fit_sends_joints_and_can_skip_originals(client):
     ).json()
     assert slim["plot"]["originals"] is None
     assert slim["plot"]["model"] == plot["model"]
+
+
+def test_a_fit_says_where_its_time_went_and_sends_no_needless_digits(client):
+    body = {"label": "big_ball", "c": 6, "grid": 60, "include_originals": True}
+    r = client.post("/api/fit", json=body)
+    assert r.status_code == 200
+    timing = dict(
+        (part.split(";dur=")[0].strip(), float(part.split(";dur=")[1]))
+        for part in r.headers["server-timing"].split(",")
+    )
+    assert set(timing) == {"fit", "encode", "total"}, timing
+    assert all(v >= 0 for v in timing.values())
+    assert timing["fit"] + timing["encode"] <= timing["total"] + 0.01
+    # plot data to 1 um / 1e-6 steps: no number of the plot has more than 6 decimals
+    plot = r.json()["plot"]
+    for key in ("originals", "model", "grid", "time_centers", "joints"):
+        text = json.dumps(plot[key])
+        digits = max(len(d) for d in re.findall(r"\.(\d+)", text))
+        assert digits <= 6, (key, digits)
+    # ... and rounding moved nothing by more than half of that
+    grid = np.asarray(plot["grid"])
+    np.testing.assert_allclose(grid, np.linspace(1, 33, 60), atol=5e-7, rtol=0)
+    assert np.ptp(np.asarray(plot["model"])[:, :, 0]) > 1e-3  # mm-scale motion kept
 
 
 def test_a_recording_can_be_fetched_without_its_fingertips(client):

@@ -74,8 +74,10 @@ def check_work(state: StudioState, spec: ModelSpec, n_demos: int, what: str) -> 
         )
 
 
-PLOT_DECIMALS = 7
-"""Plot data is rounded to 0.1 um / 0.1 urad: a third of the JSON, no visible change."""
+PLOT_DECIMALS = 6
+"""Plot data is rounded to 1 um / 1 urad (and the normalised time to 1e-6 steps): under a
+tenth of a pixel in the page's plots (at most 260 px for at least 2 mm), half the JSON of
+full doubles."""
 
 
 def _rounded(a: np.ndarray) -> list:
@@ -91,9 +93,9 @@ def _plot_data(
         coords=["x", "y", "z"],
         steps=step_times(prim.n_steps).tolist(),
         originals=None if tips is None else _rounded(tips),
-        grid=grid.tolist(),
+        grid=_rounded(grid),
         model=_rounded(prim.fingertips(grid)),
-        time_centers=np.asarray(prim.fingertip_model_.time_centers_).tolist(),
+        time_centers=_rounded(prim.fingertip_model_.time_centers_),
         joints=_rounded(prim.joint_angles(grid)) if joints else None,
         duration_s=float(prim.duration_),
     )
@@ -116,14 +118,20 @@ def library_state(lib: GraspLibrary) -> LibraryState:
 )
 async def fit(req: FitRequest, request: Request, state: State, session: Session) -> Response:
     """Runs in the fit pool (503 when it is full); cancelled when the client leaves."""
+    start = time.perf_counter()
     spec = req.spec()
     _, ids = Workspace(state.store).demonstrations(req.label, req.recording_ids)
     check_work(state, spec, len(ids), "fit")
-    return await state.run(request, lambda job: _fit(req, spec, state, session, job))
+    response = await state.run(request, lambda job: _fit(req, spec, state, session, job))
+    total_ms = (time.perf_counter() - start) * 1000
+    response.headers["server-timing"] += f", total;dur={total_ms:.2f}"
+    return response
 
 
 def _fit(req: FitRequest, spec: ModelSpec, state: StudioState, session: str, job: Job) -> Response:
+    """The fit and its JSON; ``Server-Timing`` says how long each took [ms]."""
     job.check()
+    start = time.perf_counter()
     ws = state.workspace(session)
     lazy = not req.include_joints
     if req.add_to_library:
@@ -133,6 +141,7 @@ def _fit(req: FitRequest, spec: ModelSpec, state: StudioState, session: str, job
     else:
         result = ws.explore(spec, req.label, req.recording_ids, lazy_joints=lazy)
     prim = result.primitive
+    fitted = time.perf_counter()
     body = FitResponse(
         label=prim.label,
         recording_ids=list(result.recording_ids),
@@ -149,7 +158,10 @@ def _fit(req: FitRequest, spec: ModelSpec, state: StudioState, session: str, job
     )
     # the hot path of a live refit: pydantic's own JSON (a few ms less than FastAPI's
     # re-validation and the standard library's encoder)
-    return Response(body.model_dump_json(), media_type="application/json")
+    content = body.model_dump_json()
+    done = time.perf_counter()
+    timing = f"fit;dur={(fitted - start) * 1000:.2f}, encode;dur={(done - fitted) * 1000:.2f}"
+    return Response(content, media_type="application/json", headers={"server-timing": timing})
 
 
 @router.post(

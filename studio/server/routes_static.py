@@ -1,9 +1,8 @@
 """The page: ``/`` and ``/static/*`` from ``frontend_static/`` (``studio/_page`` once
-installed), BokehJS from the installed ``bokeh`` package at ``/vendor/*``, and
-``/api/config`` (what the page's controls offer).
+installed), and ``/api/config`` (what the page's controls offer).
 
-BokehJS is served from the Python package's own files, so the repository holds no copy of
-it and nothing is downloaded at run time.
+The page needs no third-party script: its plots are drawn by its own canvas renderer
+(``frontend_static/canvas_plot.js``), so nothing is vendored or downloaded at run time.
 """
 
 from __future__ import annotations
@@ -16,10 +15,8 @@ from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
 from studio import __version__
-from studio.errors import FormatError
 from studio.gloves.library import shipped_glove_maps
 from studio.server.deps import State
-from studio.server.errors import NotFoundError
 from studio.server.schemas import error_responses
 from studio.spec import PARAM_BY_NAME, PARAMS, config_entry
 
@@ -36,7 +33,6 @@ def find_frontend() -> Path:
 
 
 FRONTEND_DIR = find_frontend()
-VENDOR_FILES = ("bokeh.min.js", "bokeh-api.min.js")
 UPLOAD_FORMATS = ("auto", "mcap", "csv", "ninapro")
 
 PAGE_HEADERS = {"origin-agent-cluster": "?1"}
@@ -45,27 +41,6 @@ its own origin: the viser iframe is on the same host, another port, and its soft
 renders would otherwise share the page's main thread."""
 
 router = APIRouter(tags=["page"])
-
-
-def bokeh_js_dir() -> Path:
-    """The folder of BokehJS's minified files inside the installed ``bokeh`` package."""
-    try:
-        import bokeh
-    except ImportError as exc:  # pragma: no cover - a declared dependency
-        raise FormatError("the page needs the 'bokeh' package (pip install bokeh)") from exc
-    return Path(bokeh.__file__).parent / "server" / "static" / "js"
-
-
-@router.get("/vendor/{name}", include_in_schema=False)
-def vendor(name: str) -> FileResponse:
-    if name not in VENDOR_FILES:
-        raise NotFoundError("vendor file", name, VENDOR_FILES)
-    path = bokeh_js_dir() / name
-    if not path.is_file():  # pragma: no cover - a broken bokeh install
-        raise NotFoundError("vendor file", name, [])
-    return FileResponse(
-        path, media_type="text/javascript", headers={"cache-control": "max-age=86400"}
-    )
 
 
 def merge_presets(labels: list[str]) -> dict[str, str]:
