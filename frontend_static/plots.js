@@ -2,9 +2,10 @@
 // the canvas 2D context (canvas_plot.js).
 //
 // The 15 subplots are laid out as HTML cells (`.plot`, sized by a `.plot-figure` box that
-// carries the text alternative) and drawn on ONE canvas behind them: one compositor resource
-// per frame instead of one per subplot (Chromium re-produces every canvas on each commit,
-// which during playback is every frame). Each subplot keeps a cached base layer (axes, labels,
+// carries the text alternative) and drawn on ONE canvas behind them, off-screen, then shown
+// as one ImageBitmap (a `bitmaprenderer` canvas): Chromium re-produces every shown 2D canvas
+// for the compositor on each commit, which during playback is every frame (15 canvases: 15
+// copies a frame; one bitmap: none once shown). Each subplot keeps a cached base layer (axes, labels,
 // the originals: redrawn only when the selection, the played recording or the size changes)
 // and draws the model and its time centres over it, all in one animation frame. The playback
 // cursor is an absolutely positioned HTML line moved with a CSS transform (no canvas redraw).
@@ -387,8 +388,11 @@ export class PlotGrid {
     }
     const w = Math.max(1, Math.round(width * dpr));
     const h = Math.max(1, Math.round(height * dpr));
-    if (c.width !== w || c.height !== h) { c.width = w; c.height = h; }
-    const ctx = c.getContext("2d");
+    // drawn off-screen, then handed to the shown canvas as one image (bitmaprenderer): an
+    // unchanged image is no work for later frames (a shown 2D canvas is re-produced for the
+    // compositor on every commit, i.e. every frame of playback)
+    const off = this._offscreen(w, h);
+    const ctx = off.getContext("2d");
     ctx.setTransform(1, 0, 0, 1, 0, 0);
     ctx.clearRect(0, 0, w, h);
     for (const [cell, x, y] of places) {
@@ -396,11 +400,37 @@ export class PlotGrid {
         ? (g, fig) => drawModel(g, fig, this.grid, cell.model, cell.cx, cell.cy, cell.tickY)
         : null);
     }
+    this._show(off, w, h);
     this.draws += 1;
     const resolve = this.resolveDrawn;
     this.drawn = null;
     this.resolveDrawn = null;
     if (resolve) resolve();
+  }
+
+  /** The off-screen canvas the grid is drawn on (w x h device px). */
+  _offscreen(w, h) {
+    if (!this.off) {
+      this.off = typeof OffscreenCanvas === "function" ? new OffscreenCanvas(w, h) : document.createElement("canvas");
+    }
+    if (this.off.width !== w || this.off.height !== h) { this.off.width = w; this.off.height = h; }
+    return this.off;
+  }
+
+  /** Show the drawing on the page's canvas: as an ImageBitmap where it can, else a copy. */
+  _show(off, w, h) {
+    const c = this.canvas;
+    if (c.width !== w || c.height !== h) { c.width = w; c.height = h; }
+    if (this.bitmaps === undefined) {
+      this.bitmaps = typeof off.transferToImageBitmap === "function" ? c.getContext("bitmaprenderer") : null;
+    }
+    if (this.bitmaps) {
+      this.bitmaps.transferFromImageBitmap(off.transferToImageBitmap());
+      return;
+    }
+    const ctx = c.getContext("2d");
+    ctx.clearRect(0, 0, w, h);
+    ctx.drawImage(off, 0, 0);
   }
 
   /**
@@ -449,7 +479,7 @@ export class PlotGrid {
       frameWidth: this.frameWidth,
       frameHeight: this.frameHeight,
       pixelRatio: this.cells.length ? this.cells[0].fig.dpr : null,
-      canvas: this.canvas ? { width: this.canvas.width, height: this.canvas.height,
+      canvas: this.canvas ? { width: this.canvas.width, height: this.canvas.height, bitmap: Boolean(this.bitmaps),
         width_css: this.canvasSize.width, height_css: this.canvasSize.height } : null,
       cells: this.cells.map((c) => ({
         finger: c.el.dataset.finger,

@@ -124,8 +124,11 @@ def test_changing_the_cluster_count_redraws_with_that_many_centres(page, server,
     assert not page.errors, page.errors
 
 
-COLOUR_PIXELS = """(rgb) => { const c = document.querySelector('#plots .plots-canvas');
-  const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data; let n = 0;
+COLOUR_PIXELS = """async (rgb) => { const c = document.querySelector('#plots .plots-canvas');
+  const copy = new OffscreenCanvas(c.width, c.height);
+  const g = copy.getContext('2d');
+  g.drawImage(await createImageBitmap(c), 0, 0);
+  const d = g.getImageData(0, 0, c.width, c.height).data; let n = 0;
   for (let i = 0; i < d.length; i += 4) {
     if (d[i + 3] > 200 && Math.abs(d[i] - rgb[0]) < 14 && Math.abs(d[i + 1] - rgb[1]) < 14
         && Math.abs(d[i + 2] - rgb[2]) < 14) n++;
