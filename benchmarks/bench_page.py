@@ -11,11 +11,13 @@
    all tasks, script, style, layout), which depends far less on the machine's load than the
    wall-clock figures. The cores Chromium's GPU process used meanwhile (compositing and the
    3D viewer's software WebGL) are printed too.
-2. 3D playback: the model plays forward at 1x for a few seconds; printed are the page's
-   animation frames per second, the frames per second it sent to the viewer, the postures
-   per second the server applied to the viser hand, the frames per second the viser client
-   rendered (counted inside its iframe), and how far the applied posture lagged the page's
-   clock.
+2. 3D playback: once the viser client has settled (its first seconds build the scene), the
+   model plays forward at 1x for a few seconds, started again in the frame it ends; printed
+   are the page's animation frames per second, the frames per second it sent to the viewer
+   (and any it skipped because the socket was backed up), the postures per second the
+   server applied to the viser hand, the frames per second the viser client rendered
+   (counted inside its iframe while it plays), the cores the GPU process used, and how far
+   the applied posture lagged the page's clock.
 
 With ``--url`` (repeatable) it measures running studio servers instead of starting one from
 this checkout, alternating between them round by round (``--rounds``) so that a machine whose
@@ -234,6 +236,16 @@ RAF_RATE = """() => new Promise(resolve => {
 })"""
 
 
+REPLAY_LOOP = """() => { window.__benchLoop = true;
+  const play = document.getElementById('play-forward');
+  (function loop() {
+    if (!window.__benchLoop) return;
+    if (!window.studio.player.playing) play.click();
+    requestAnimationFrame(loop);
+  })(); }"""
+"""A user who presses play again as soon as the grasp ends (it lasts 1-3 s at 1x)."""
+
+
 def wait_viewer_settled(frame, timeout_s: float = 30.0) -> float:
     """Wait until the viser client has finished starting (its first seconds compile shaders
     and build the scene, with few frames): two half-second frame rates in a row within 15 %
@@ -273,31 +285,35 @@ def playback(target: Target, seconds: float) -> dict:
     page.select_option("#speed", "1")
     server0 = viewer_state(target.url, session)
     frames0 = page.evaluate("window.studio.player.frames")
+    skipped0 = page.evaluate("window.studio.player.skipped")  # None: a page that counts none
     recv0 = received["n"]
-    page.locator("#play-forward").click()
+    gpu0 = gpu_process_seconds()
     t0 = time.perf_counter()
+    page.evaluate(REPLAY_LOOP)  # plays, and plays again from the start in the frame it ends
     lags = []
-    page_raf = []
+    page_raf = page.evaluate(COUNT_RAF)  # the page's own frame rate while it plays (2 s)
     while time.perf_counter() - t0 < seconds:
         player = page.evaluate("window.studio.player")
         state = viewer_state(target.url, session)
         if state["t"] is not None:
             lags.append(abs(player["x"] - state["t"]))
-        if not player["playing"]:
-            page.locator("#play-forward").click()
-        if not page_raf:  # the page's own frame rate while it plays (2 s)
-            page_raf.append(page.evaluate(COUNT_RAF))
         page.wait_for_timeout(200)
-    elapsed = time.perf_counter() - t0
     viser_fps = viser_frame.evaluate(COUNT_RAF) if viser_frame is not None else None
-    page.locator("#pause").click()
+    page.evaluate("window.__benchLoop = false")
     frames = page.evaluate("window.studio.player.frames") - frames0
+    elapsed = time.perf_counter() - t0
+    gpu1 = gpu_process_seconds()
+    page.locator("#pause").click()
+    skipped1 = page.evaluate("window.studio.player.skipped")
+    skipped = None if skipped0 is None or skipped1 is None else skipped1 - skipped0
     state = viewer_state(target.url, session)
     return {
         "seconds": elapsed,
         "settled_s": settled_s,
-        "page_raf_fps": page_raf[0] if page_raf else float("nan"),
+        "gpu_cores": None if gpu0 is None or gpu1 is None else (gpu1 - gpu0) / elapsed,
+        "page_raf_fps": page_raf,
         "page_fps": frames / elapsed,
+        "skipped_fps": None if skipped is None else skipped / elapsed,
         "server_fps": (state["frames"] - server0["frames"]) / elapsed,
         "viser_messages_per_s": (received["n"] - recv0) / elapsed,
         "viser_render_fps": viser_fps,
@@ -316,6 +332,8 @@ def report_playback(target: Target, play: dict) -> None:
     print(f"  page animation frames          {play['page_raf_fps']:.1f} /s")
     verdict = "met" if sent >= budget else "NOT met"
     print(f"  page frames drawn and sent     {sent:.1f} /s   (budget: >= {budget:g}: {verdict})")
+    if play["skipped_fps"] is not None:
+        print(f"  frames not sent (socket backed up) {play['skipped_fps']:.1f} /s")
     print(f"  postures applied by the server {play['server_fps']:.1f} /s")
     print(f"  viser messages received        {play['viser_messages_per_s']:.1f} /s")
     if play["viser_render_fps"] is not None:
@@ -323,6 +341,11 @@ def report_playback(target: Target, play: dict) -> None:
         verdict = "met" if fps >= budget else "NOT met"
         print(
             f"  viser client render rate       {fps:.1f} fps   (budget: >= {budget:g}: {verdict})"
+        )
+    if play["gpu_cores"] is not None:
+        print(
+            f"  Chromium's GPU process (compositing, the viewer's software WebGL): "
+            f"{play['gpu_cores']:.2f} cores"
         )
     print(
         f"  applied posture behind the page clock: median {play['lag_steps_median']:.3f}, "

@@ -18,7 +18,7 @@ const studio = {
   ready: false,
   redraws: 0,
   lastRedraw: null,
-  player: { x: 1, t: 0, playing: false, direction: 1, speed: 1, mode: "model", frames: 0 },
+  player: { x: 1, t: 0, playing: false, direction: 1, speed: 1, mode: "model", frames: 0, skipped: 0 },
   classify: null,
   // the session's grasp library as the page last learned it (every fit response carries it):
   // labels, the spec they were fitted with (REST field names), demonstrations per grasp, and

@@ -6,7 +6,17 @@
 
 export const N_JOINTS = 20;
 
-const round6 = (v) => Math.round(v * 1e6) / 1e6;
+/**
+ * Bytes the socket may hold unsent before a frame's posture is skipped (about half a second
+ * of postures at 60 frames/s). The browser hands queued messages to its network process
+ * asynchronously, so a busy machine leaves a few in `bufferedAmount` for a frame or two: a
+ * limit of 1 kB (four postures) skipped a quarter to a half of the frames there. The server
+ * keeps only the newest posture, so a backlog never makes the hand fall behind.
+ */
+export const SOCKET_BACKLOG_BYTES = 8192;
+
+/** Joint angles to 1e-5 rad (6e-4 degrees): shorter messages, no visible change. */
+const round5 = (v) => Math.round(v * 1e5) / 1e5;
 
 /** A playable source: abscissae xs (increasing, 1..N), postures q (n x 20, flat). */
 export function makeSource({ name, label, xs, rows, duration, tOf }) {
@@ -96,9 +106,16 @@ export class ViewerSocket {
     setTimeout(() => this.connect(), wait);
   }
 
-  /** True when the socket is open and not backed up (at most about one posture still queued). */
+  /** True when the socket is open and not backed up (under SOCKET_BACKLOG_BYTES queued). */
   ready() {
-    return this.ws !== null && this.ws.readyState === WebSocket.OPEN && this.ws.bufferedAmount < 1024;
+    return this.ws !== null && this.ws.readyState === WebSocket.OPEN
+      && this.ws.bufferedAmount < SOCKET_BACKLOG_BYTES;
+  }
+
+  /** Open, but too much still queued to send another posture now. */
+  backedUp() {
+    return this.ws !== null && this.ws.readyState === WebSocket.OPEN
+      && this.ws.bufferedAmount >= SOCKET_BACKLOG_BYTES;
   }
 
   send(obj) {
@@ -358,7 +375,10 @@ export class Player {
   _send(src) {
     const sock = this.socket;
     if (!sock) return true;
-    if (!sock.ready()) return sock.ws === null || sock.ws.readyState !== WebSocket.OPEN;
+    if (!sock.ready()) {
+      if (sock.backedUp() && this.state.playing) this.state.skipped = (this.state.skipped || 0) + 1;
+      return sock.ws === null || sock.ws.readyState !== WebSocket.OPEN;
+    }
     if (this.object !== this.objectSent) {
       sock.send({ object: this.object });
       this.objectSent = this.object;
@@ -366,7 +386,7 @@ export class Player {
     }
     if (!src) return true;
     this.hint = postureAt(src, this.state.x, this.qBuf, this.hint);
-    sock.send({ q: Array.from(this.qBuf, round6), t: round6(this.state.x) });
+    sock.send({ q: Array.from(this.qBuf, round5), t: round5(this.state.x) });
     this.state.frames += 1;
     return true;
   }
