@@ -1,8 +1,9 @@
 """The web studio's speed in a real browser (Debian's Chromium under Playwright).
 
-1. Slider to redrawn plots: the cluster count slider is moved like a user (a new value and
-   an ``input`` event), and the page measures from that event to the paint of the refitted
-   plots (``window.studio.lastRedraw.ms``: the POST /api/fit round trip, the JSON, the 15
+1. Slider to redrawn plots: once the 3D viewer has started (``--no-settle``: at once), the
+   cluster count slider is moved like a user (a new value and an ``input`` event), and the
+   page measures from that event to the paint of the refitted plots
+   (``window.studio.lastRedraw.ms``: the POST /api/fit round trip, the JSON, the 15
    subplots and two animation frames). Printed: median, 95th percentile and max against the
    budget, then where a move's time goes: the server's fit and JSON encoding (its
    ``Server-Timing`` header), the rest of the request (transfer, Chromium's network stack),
@@ -353,10 +354,15 @@ def report_playback(target: Target, play: dict) -> None:
     )
 
 
-def run(targets: list[Target], moves: int, rounds: int, play_seconds: float) -> None:
+def run(targets: list[Target], moves: int, rounds: int, play_seconds: float, settle: bool) -> None:
     with chromium() as browser:
         for t in targets:
             open_page(browser, t)
+            if settle:  # the viser client's start-up (a few seconds of shader work) first
+                wait_viewer_client(t.page)
+                frame = viser_frame_of(t.page)
+                waited = wait_viewer_settled(frame) if frame is not None else 0.0
+                print(f"[{t.name}] the viser client settled after {waited:.1f} s")
             slider_moves(t, 5, record=False)  # warm-up
         print(f"load average before: {load_average()}")
         per_round = max(1, moves // rounds)
@@ -386,6 +392,11 @@ def main() -> int:
     ap.add_argument(
         "--rounds", type=int, default=None, help="alternations between servers (default 6)"
     )
+    ap.add_argument(
+        "--no-settle",
+        action="store_true",
+        help="move the slider while the 3D viewer is still starting (default: wait for it)",
+    )
     args = ap.parse_args()
     reason = browser_missing_reason()
     if reason:
@@ -400,7 +411,7 @@ def main() -> int:
             data = copy_dataset(REPO / "sessions" / "demo", tmp / "demo")
             live = stack.enter_context(studio_server(data, sessions_dir=tmp))
             targets = [Target(name="this checkout", url=live.url)]
-        run(targets, args.moves, rounds, args.play_seconds)
+        run(targets, args.moves, rounds, args.play_seconds, settle=not args.no_settle)
     return 0
 
 
