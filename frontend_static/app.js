@@ -1178,7 +1178,8 @@ async function main() {
     },
   });
   ctx.player.onModeChange = (mode) => { if (mode === "recording") loadRecordingSource(); };
-  ctx.player.onPlayed = (id) => ctx.grid.setHighlight(id); // the played recording, highlighted
+  // the recording being played, highlighted in the plots (and named in the legend when it is)
+  ctx.player.onPlayed = (id) => { $("legend-played").hidden = !ctx.grid.setHighlight(id); };
   initControls();
 
   let forked = null;

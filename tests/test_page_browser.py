@@ -156,11 +156,13 @@ def test_the_recording_being_played_is_highlighted_in_the_plots(page):
     page.evaluate("new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
     assert page.evaluate(COLOUR_PIXELS, PLAYED_RGB) > 1000
     assert played["highlight"] in page.locator(".plot-figure").first.get_attribute("aria-label")
+    assert page.locator("#legend-played").is_visible()
     # back to the model: no recording is played, none is highlighted
     page.select_option("#mode", "model")
     page.wait_for_function("window.studio.plotState().highlight === null")
     page.evaluate("new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
     assert page.evaluate(COLOUR_PIXELS, PLAYED_RGB) == 0
+    assert page.locator("#legend-played").is_hidden()
     assert not page.errors, page.errors
 
 
