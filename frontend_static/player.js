@@ -6,7 +6,15 @@
 
 export const N_JOINTS = 20;
 
-const round6 = (v) => Math.round(v * 1e6) / 1e6;
+/**
+ * Bytes the socket may hold unsent before a frame's posture is skipped (about six postures):
+ * a stalled socket is not flooded. Skipped frames are counted (`state.skipped`); on this
+ * machine under load (load average 6-7 on 2 cores) none were skipped in 4 s of playback.
+ */
+export const SOCKET_BACKLOG_BYTES = 1024;
+
+/** Joint angles to 1e-5 rad (6e-4 degrees): shorter messages, no visible change. */
+const round5 = (v) => Math.round(v * 1e5) / 1e5;
 
 /** A playable source: abscissae xs (increasing, 1..N), postures q (n x 20, flat). */
 export function makeSource({ name, label, xs, rows, duration, tOf }) {
@@ -96,9 +104,16 @@ export class ViewerSocket {
     setTimeout(() => this.connect(), wait);
   }
 
-  /** True when the socket is open and not backed up (at most about one posture still queued). */
+  /** True when the socket is open and not backed up (under SOCKET_BACKLOG_BYTES queued). */
   ready() {
-    return this.ws !== null && this.ws.readyState === WebSocket.OPEN && this.ws.bufferedAmount < 1024;
+    return this.ws !== null && this.ws.readyState === WebSocket.OPEN
+      && this.ws.bufferedAmount < SOCKET_BACKLOG_BYTES;
+  }
+
+  /** Open, but too much still queued to send another posture now. */
+  backedUp() {
+    return this.ws !== null && this.ws.readyState === WebSocket.OPEN
+      && this.ws.bufferedAmount >= SOCKET_BACKLOG_BYTES;
   }
 
   send(obj) {
@@ -134,6 +149,8 @@ export class Player {
     this.marks = [];
     this.scrubbing = false;
     this.onModeChange = null;
+    this.onPlayed = null; // (recording id | null) => void: the recording being played, if any
+    this.playedId = undefined;
     this._tick = this._tick.bind(this);
     this._wire();
     this.showButtons();
@@ -208,6 +225,7 @@ export class Player {
     this.sources[mode] = src;
     if (note) this.notes[mode] = note;
     if (mode === "replay") this._updateObject();
+    this._announcePlayed();
     if (mode === this.state.mode) {
       this.hint = 0;
       this.dirty = true;
@@ -228,9 +246,23 @@ export class Player {
     this._updateObject();
     this._placeMarks();
     if (this.onModeChange) this.onModeChange(mode);
+    this._announcePlayed();
     this.dirty = true;
     this._schedule();
     this._readout();
+  }
+
+  /** The recording being played (in recording mode, once loaded), else null. */
+  playedRecording() {
+    const src = this.sources.recording;
+    return this.state.mode === "recording" && src && src.id ? src.id : null;
+  }
+
+  _announcePlayed() {
+    const id = this.playedRecording();
+    if (id === this.playedId) return;
+    this.playedId = id;
+    if (this.onPlayed) this.onPlayed(id);
   }
 
   /** Contact marks on the scrub bar (shown in replay mode): [{x, color, title}]. */
@@ -341,7 +373,10 @@ export class Player {
   _send(src) {
     const sock = this.socket;
     if (!sock) return true;
-    if (!sock.ready()) return sock.ws === null || sock.ws.readyState !== WebSocket.OPEN;
+    if (!sock.ready()) {
+      if (sock.backedUp() && this.state.playing) this.state.skipped = (this.state.skipped || 0) + 1;
+      return sock.ws === null || sock.ws.readyState !== WebSocket.OPEN;
+    }
     if (this.object !== this.objectSent) {
       sock.send({ object: this.object });
       this.objectSent = this.object;
@@ -349,7 +384,7 @@ export class Player {
     }
     if (!src) return true;
     this.hint = postureAt(src, this.state.x, this.qBuf, this.hint);
-    sock.send({ q: Array.from(this.qBuf, round6), t: round6(this.state.x) });
+    sock.send({ q: Array.from(this.qBuf, round5), t: round5(this.state.x) });
     this.state.frames += 1;
     return true;
   }
