@@ -1,17 +1,17 @@
 """The web studio's speed in a real browser (Debian's Chromium under Playwright).
 
 1. Slider to redrawn plots: once the 3D viewer has started (``--no-settle``: at once), the
-   cluster count slider is moved like a user (a new value and an ``input`` event), and the
-   page measures from that event to the paint of the refitted plots
+   cluster count slider is moved like a user (a new value and an ``input`` event), and
+   the page measures from that event to the paint of the refitted plots
    (``window.studio.lastRedraw.ms``: the POST /api/fit round trip, the JSON, the 15
-   subplots and two animation frames). Printed: median, 95th percentile and max against the
-   budget, then where a move's time goes: the server's fit and JSON encoding (its
-   ``Server-Timing`` header), the rest of the request (transfer, Chromium's network stack),
-   the response's parsing and the page's data handling, the wait for the paint; and the CPU
-   time of the page's renderer main thread per move (Chromium's ``Performance.getMetrics``:
-   all tasks, script, style, layout), which depends far less on the machine's load than the
-   wall-clock figures. The cores Chromium's GPU process used meanwhile (compositing and the
-   3D viewer's software WebGL) are printed too.
+   subplots and the paint of the frame that draws them). Printed: median, 95th percentile
+   and max against the budget, then where a move's time goes: the server's fit and JSON
+   encoding (its ``Server-Timing`` header), the rest of the request (transfer, Chromium's
+   network stack), the response's parsing and the page's data handling, the wait for the
+   paint; and the CPU time of the page's renderer main thread per move (Chromium's
+   ``Performance.getMetrics``: all tasks, script, style, layout), which depends far less
+   on the machine's load than the wall-clock figures. The cores Chromium's GPU process
+   used meanwhile (compositing and the 3D viewer's software WebGL) are printed too.
 2. 3D playback: once the viser client has settled (its first seconds build the scene), the
    model plays forward at 1x for a few seconds, started again in the frame it ends; printed
    are the page's animation frames per second, the frames per second it sent to the viewer
@@ -206,7 +206,7 @@ def report_slider(target: Target) -> None:
     print("  median per move: " + ", ".join(parts))
     print(
         f"    then data to the plots {med(target.moves, 'apply_ms'):.1f}, "
-        f"to the paint (two animation frames) {med(target.moves, 'paint_ms'):.1f}"
+        f"to the paint of the frame that drew them {med(target.moves, 'paint_ms'):.1f}"
     )
     mt = {k: v / max(n, 1) * 1000 for k, v in target.main_thread.items()}
     print(

@@ -331,8 +331,8 @@ async function runFit(job) {
   const counts = ctx.grid.setModel(plot);
   if (pending) runFit(pending);
   const tApplied = performance.now();
-  // the page's own DOM changes wait for the paint; done = two animation frames after the
-  // data was drawn on the plots' canvases
+  // the page's own DOM changes wait for the paint; done = the paint of the frame that drew
+  // the data on the plots' canvases
   await Promise.all([afterPaint(), ctx.grid.painted()]);
   const done = performance.now();
   ctx.grid.markCentres(counts);

@@ -22,9 +22,21 @@ const MM = 1000; // the API's metres, plotted in millimetres
 export const BORDER = { left: 58, right: 10, top: 6, bottom: 34 };
 const CELL_BORDER = 2; // px, the .plot cell's own 1 px border on both sides (style.css)
 
-/** Resolve after the paint that follows the current frame: two requestAnimationFrames. */
+/**
+ * Resolve once the next frame has been painted: a task posted from that frame's
+ * requestAnimationFrame callback runs after the frame's style, layout and paint (the
+ * renderer hands it to the compositor then), so anything drawn in an earlier callback of
+ * the same frame is on screen. Waiting for a second requestAnimationFrame instead would
+ * add a whole frame interval (16.7 ms at 60 Hz) after the paint.
+ */
 export function afterPaint() {
-  return new Promise((resolve) => requestAnimationFrame(() => requestAnimationFrame(resolve)));
+  return new Promise((resolve) =>
+    requestAnimationFrame(() => {
+      const channel = new MessageChannel();
+      channel.port1.onmessage = () => resolve();
+      channel.port2.postMessage(null);
+    }),
+  );
 }
 
 /** The x axis label: the normalised time steps 1..N. */
