@@ -906,6 +906,13 @@ def test_keyboard_order_tabs_pattern_and_names(page):
           walk(document.getElementById('plots')); return out; }"""
     )
     assert focusable == []
+    # once the plots' layout has settled they fit their panel here, so the panel is no scroll
+    # region and no tab stop (while a relayout runs it may scroll for a frame)
+    page.wait_for_function(
+        """() => { const b = document.getElementById('plots');
+          return b.scrollHeight <= b.clientHeight + 1 && !b.hasAttribute('tabindex'); }""",
+        timeout=10_000,
+    )
     page.locator("#fit-all").focus()
     presses = 0
     seen = []

@@ -12,12 +12,10 @@ from __future__ import annotations
 
 import shutil
 
-import numpy as np
 import pytest
 from live_server import REPO, chromium, require_browser, studio_context, studio_server
 from test_page_browser import axe_violations, open_tab, status
-
-from studio.gloves.library import load_glove_map
+from test_server_api import cyberglove_csv
 
 DEMO = REPO / "sessions" / "demo"
 GRASPS = ("cylinder", "hammer", "big_ball")
@@ -53,16 +51,6 @@ def page(browser, server):
     pg.wait_for_function("window.studio && window.studio.ready === true", timeout=30_000)
     yield pg
     context.close()
-
-
-def cyberglove_csv(n: int = 40) -> str:
-    names = load_glove_map("cyberglove18").sensor_names
-    vals = np.linspace(60.0, 180.0, n)[:, None] + np.arange(len(names))[None]
-    lines = [",".join(("time", *names))]
-    lines += [
-        ",".join([f"{k * 0.01:.2f}", *(f"{v:.1f}" for v in row)]) for k, row in enumerate(vals)
-    ]
-    return "\n".join(lines) + "\n"
 
 
 def wait_change(pg, action: str, before: int) -> None:
