@@ -127,12 +127,12 @@ PARAMS: tuple[Param, ...] = (
           "demonstration kept)", "library", options=("mean", "pooled", "nearest")),
     Param("n_steps", int, 33, "time steps each demonstration is resampled to (the paper: 33)",
           "library", 4, 200, cli="--steps"),
-    Param("features", str, "fingertips", "what recognition compares: fingertip centres "
+    Param("features", str, "joints", "what recognition compares: fingertip centres "
           "(the paper's), each finger's joint-angle centres, or both", "recognition",
           options=("fingertips", "joints", "both")),
     Param("norm", str, "l1", "norm between centre matrices, eq. (12): l1 (the paper's) or "
           "fro (Frobenius)", "recognition", options=("l1", "fro")),
-    Param("classifier", str, "centres", "how a recording is ranked: centres (eq. 12, norm "
+    Param("classifier", str, "knn", "how a recording is ranked: centres (eq. 12, norm "
           "to each grasp's model, the paper's), knn (k nearest demonstrations, standardised "
           "over the training set), lda (nearest grasp mean in the metric of the grasps' "
           "shrunk pooled within-grasp covariance of the demonstrations' centres) or model "
@@ -140,7 +140,7 @@ PARAMS: tuple[Param, ...] = (
           "recognition", options=("centres", "knn", "lda", "model")),
     Param("neighbours", int, 0, "k of the knn classifier (0: chosen by leave-one-out "
           "inside the training demonstrations)", "recognition", 0, 50),
-    Param("standardise", str, "coordinate", "how knn and lda scale the centre matrices "
+    Param("standardise", str, "channel", "how knn and lda scale the centre matrices "
           "over the training demonstrations: coordinate (each finger x cluster x "
           "coordinate by its own standard deviation) or channel (each finger's coordinate, "
           "a fingertip axis [m] or joint angle [rad], by its standard deviation over all "

@@ -90,7 +90,8 @@ def test_classify_and_evaluate_cli(tmp_path, demo, capsys):
     one.rename(held_out)  # the library never sees the recording it classifies
     assert main(["fit", str(subset), "--out", str(lib), "--json"]) == 0
     capsys.readouterr()
-    assert main(["classify", str(held_out), "--models", str(lib), "--json"]) == 0
+    assert main(["classify", str(held_out), "--models", str(lib), "--classifier", "centres",
+                 "--json"]) == 0  # fmt: skip
     doc = json.loads(capsys.readouterr().out)
     assert [r["grasp"] for r in doc["results"][0]["ranking"]][0] == "penholder"
     assert len(doc["results"][0]["ranking"]) == 3

@@ -238,10 +238,11 @@ def test_classify_a_library_recording_is_held_out_by_default(client):
     one = client.post("/api/fit", json={"recording_ids": [HELD_OUT], "c": 10})
     assert one.status_code == 200 and one.json()["in_library"] is False
     assert client.get("/api/models/export").json() == before  # exploring is not training
-    (held,) = client.post("/api/classify", data={"recording_id": HELD_OUT}).json()
-    (seen,) = client.post(
-        "/api/classify", data={"recording_id": HELD_OUT, "in_sample": "true"}
-    ).json()
+    paper = {"recording_id": HELD_OUT, "classifier": "centres"}  # the norm to each grasp's model
+    (held,) = client.post("/api/classify", data=paper).json()
+    (seen,) = client.post("/api/classify", data={**paper, "in_sample": "true"}).json()
+    (default,) = client.post("/api/classify", data={"recording_id": HELD_OUT}).json()
+    assert default["held_out"] is True and default["ranking"][0]["grasp"] == "cylinder"
     assert held["held_out"] is True and held["seen_in_training"] == ["cylinder"]
     assert "refitted without" in held["answer"]
     assert held["rejected"] is False and 0 < held["ranking"][0]["probability"] <= 1

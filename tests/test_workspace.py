@@ -55,7 +55,8 @@ def test_the_library_restarts_only_when_its_parameters_change(ws):
 
 @pytest.mark.parametrize("combine", ["mean", "nearest", "pooled"])
 def test_classify_is_held_out_and_equals_leave_one_out(ws, recordings, combine):
-    spec = ModelSpec(n_clusters=8, combine=combine)
+    # the paper's classifier, as TSSplitRecogniser scores it (knn: tests/test_classifiers.py)
+    spec = ModelSpec(n_clusters=8, combine=combine, classifier="centres", features="fingertips")
     ws.fit_all(spec)
     ids = list(recordings)
     picked = ids[::7]
@@ -102,7 +103,7 @@ def test_a_grasp_of_one_demonstration_is_left_out_when_held_out(recordings):
 
 def test_pooled_held_out_needs_the_other_demonstrations(recordings):
     ws = Workspace.of_recordings(recordings)
-    lib = ws.fit_all(ModelSpec(n_clusters=6, combine="pooled"))
+    lib = ws.fit_all(ModelSpec(n_clusters=6, combine="pooled", classifier="centres"))
     alone = Workspace.of_recordings({}, lib)
     with pytest.raises(
         ParameterError,

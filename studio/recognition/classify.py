@@ -340,7 +340,8 @@ def demonstration_rows(
         if prim.combine == "pooled":
             raise ParameterError(
                 f"grasp {label!r} keeps one pooled fit, not its demonstrations' centres: the "
-                "knn and lda classifiers need combine mean or nearest (refit the library)"
+                "knn and lda classifiers need combine mean or nearest (refit the library "
+                "with one of those, or rank with classifier centres or model)"
             )
         v = primitive_centres(prim, features)
         known = list(prim.trained_on_) if len(prim.trained_on_) == len(v) else [""] * len(v)
