@@ -125,7 +125,7 @@ def serve_and_check(venv: Path, data: Path, n_recordings: int, work: Path, start
         status, _, body = get(viewer.group(1).decode().replace("[::1]", "127.0.0.1"))
         if status != 200 or b"<html" not in body.lower():
             fail(f"the 3D viewer ({viewer.group(1).decode()}) answers {status}")
-        step("/ is the page; /static/app.js, /vendor, /api and the 3D viewer answer", started)
+        step("/ is the page; its modules, /api and the 3D viewer answer", started)
     finally:
         server.send_signal(signal.SIGINT)
         try:
