@@ -716,22 +716,39 @@ const REVEAL_POLL_MS = 250;
 const REVEAL_SETTLE_MS = 800; // the client applies its theme, panel and camera (~0.2-0.4 s here)
 const REVEAL_GIVE_UP_MS = 20000;
 
+/** Resolve once ``el`` is at least partly inside the viewport (at once when it is). */
+function whenOnScreen(el) {
+  return new Promise((resolve) => {
+    const watch = new IntersectionObserver((entries) => {
+      if (entries.some((e) => e.isIntersecting)) { watch.disconnect(); resolve(); }
+    });
+    watch.observe(el);
+  });
+}
+
 /**
  * Uncover the iframe once this tab's viser client has connected (the server then sends it the
  * theme, the minimised panel and the framed camera), so viser's own start-up screen (server
- * controls, "Inactive") is not flashed. After REVEAL_GIVE_UP_MS it is shown whatever its state.
+ * controls, "Inactive", the software-WebGL notice) is not flashed. After REVEAL_GIVE_UP_MS of
+ * waiting with the viewer on screen it is shown whatever its state; time scrolled out of view
+ * does not count, because Chromium holds back a cross-origin iframe out of view and its client
+ * connects only once it is scrolled to (a narrow window stacks the viewer below the plots).
  * The iframe is covered by the note, not made transparent: Chromium stops rendering an
  * invisible iframe, and viser would apply its messages only once shown.
  */
 async function revealWhenConnected(note) {
   const t0 = performance.now();
+  const frame = $("viewer");
   let clients = 0;
-  while (performance.now() - t0 < REVEAL_GIVE_UP_MS) {
+  let waited = 0;
+  while (waited < REVEAL_GIVE_UP_MS) {
+    await whenOnScreen(frame);
     try {
       clients = (await api("/api/viewer")).clients;
       if (clients >= 1) break;
     } catch (_) { /* the server is busy or restarting: ask again */ }
     await new Promise((resolve) => setTimeout(resolve, REVEAL_POLL_MS));
+    waited += REVEAL_POLL_MS;
   }
   await new Promise((resolve) => setTimeout(resolve, REVEAL_SETTLE_MS));
   note.classList.remove("cover");

@@ -1004,3 +1004,26 @@ def test_viser_panel_stays_out_of_the_3d_view(browser, server, size):
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     pg.locator(".viewer-box").screenshot(path=str(ARTIFACTS / f"viewer-{width}x{height}.png"))
     context.close()
+
+
+def test_a_viewer_below_the_fold_stays_covered_until_its_client_connects(browser, server):
+    """At 1024x768 the page stacks the viewer below the plots, where Chromium holds the
+    iframe back: the "Loading the 3D hand" cover stays until it is scrolled to and its viser
+    client has connected, so viser's own start-up screen never shows."""
+    context = studio_context(browser, viewport={"width": 1024, "height": 768})
+    pg = context.new_page()
+    pg.goto(server.url + "/")
+    pg.wait_for_function("window.studio && window.studio.ready === true", timeout=30_000)
+    below = pg.evaluate("document.querySelector('.viewer-box').getBoundingClientRect().top")
+    assert below >= 768, f"the viewer is in view at load (top {below} px); the test needs it below"
+    # longer than the page's give-up time (REVEAL_GIVE_UP_MS, 20 s), which counts only while
+    # the viewer is on screen: before, the cover went after 20 s whether or not it was
+    pg.wait_for_timeout(21_000)
+    assert pg.evaluate("window.studio.viewerShown") is None
+    assert pg.evaluate("document.getElementById('viewer-note').classList.contains('cover')")
+    pg.locator(".viewer-box").scroll_into_view_if_needed()
+    pg.wait_for_function("window.studio.viewerShown !== null", timeout=30_000)
+    shown = pg.evaluate("window.studio.viewerShown")
+    assert shown["clients"] >= 1, shown
+    assert not pg.evaluate("document.getElementById('viewer-note').classList.contains('cover')")
+    context.close()
