@@ -60,6 +60,29 @@ export function readName(rule, fileName) {
   return out;
 }
 
+/**
+ * Show the modal ``dlg`` until it is finished. ``setup({on, finish})`` wires its controls
+ * (listeners added with ``on`` go when it finishes) and may return what to do once it is
+ * shown (e.g. focus a field); Escape and the button ``cancelId`` finish it with null.
+ * Resolves with the value passed to ``finish``.
+ */
+function runDialog(dlg, cancelId, setup) {
+  return new Promise((resolve) => {
+    const stop = new AbortController();
+    const on = (el, type, fn) => el.addEventListener(type, fn, { signal: stop.signal });
+    const finish = (value) => {
+      stop.abort();
+      if (dlg.open) dlg.close();
+      resolve(value);
+    };
+    on(dlg, "cancel", (ev) => { ev.preventDefault(); finish(null); }); // Escape
+    on($(cancelId), "click", () => finish(null));
+    const shown = setup({ on, finish });
+    dlg.showModal();
+    if (shown) shown();
+  });
+}
+
 function markInvalid(input, problem) {
   if (problem) input.setAttribute("aria-invalid", "true");
   else input.removeAttribute("aria-invalid");
@@ -154,21 +177,12 @@ export function askUploadLabels(files, given = {}) {
     return null;
   };
 
-  return new Promise((resolve) => {
-    const stop = new AbortController();
-    const on = (el, type, fn) => el.addEventListener(type, fn, { signal: stop.signal });
-    const finish = (value) => {
-      stop.abort();
-      if (dlg.open) dlg.close();
-      resolve(value);
-    };
+  return runDialog(dlg, "upload-ask-cancel", ({ on, finish }) => {
     on($("upload-ask-form"), "submit", (ev) => {
       ev.preventDefault();
       const got = validate();
       if (got) finish(got);
     });
-    on(dlg, "cancel", (ev) => { ev.preventDefault(); finish(null); }); // Escape
-    on($("upload-ask-cancel"), "click", () => finish(null));
     on(rule, "input", applyRule);
     const fillAll = (src, key) => on(src, "input", () => {
       for (const r of rows) { r[key].value = src.value; markInvalid(r[key], ""); }
@@ -176,8 +190,7 @@ export function askUploadLabels(files, given = {}) {
     fillAll(allLabel, "label");
     fillAll(allSubject, "subject");
     if (rule.value.trim()) applyRule();
-    dlg.showModal();
-    (rows.find((r) => !r.label.value.trim()) || rows[0]).label.focus();
+    return () => (rows.find((r) => !r.label.value.trim()) || rows[0]).label.focus();
   });
 }
 
@@ -220,14 +233,7 @@ function recordingDialog(mode, id, info, taken, send) {
     return label === info.label && subject === info.subject ? null : { label, subject };
   };
 
-  return new Promise((resolve) => {
-    const stop = new AbortController();
-    const on = (el, type, fn) => el.addEventListener(type, fn, { signal: stop.signal });
-    const finish = (value) => {
-      stop.abort();
-      if (dlg.open) dlg.close();
-      resolve(value);
-    };
+  return runDialog(dlg, "rec-dialog-cancel", ({ on, finish }) => {
     const ok = $("rec-dialog-ok");
     on($("rec-form"), "submit", async (ev) => {
       ev.preventDefault();
@@ -244,12 +250,11 @@ function recordingDialog(mode, id, info, taken, send) {
         ok.disabled = false;
       }
     });
-    on(dlg, "cancel", (ev) => { ev.preventDefault(); finish(null); });
-    on($("rec-dialog-cancel"), "click", () => finish(null));
-    dlg.showModal();
-    const first = mode === "name" ? fields.name : fields.label;
-    first.focus();
-    first.select();
+    return () => {
+      const first = mode === "name" ? fields.name : fields.label;
+      first.focus();
+      first.select();
+    };
   });
 }
 
